@@ -1,0 +1,456 @@
+"""Critical points of the slow flow: modal limit cycles and mixed-mode saddles.
+
+* Axial points (one mode active) have closed forms for any ``n``: eqs. 6-7 and
+  Section 2.3.1 for sign forcing, eqs. 13-14 and eq. 18 for Heaviside forcing.
+* Planar mixed-mode points of a mode pair solve ``F(delta) = 0`` (eq. 5); their
+  out-of-plane eigenvalues follow eq. 9.
+* :func:`find_critical_points` searches the bounded domain of eq. 11 numerically.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, special
+
+from .chain import Chain
+from .forcing import HeavisideForcing, SignForcing
+from .slowflow import SlowFlow, elliptic_b
+
+#: Greek letters of the paper's planar saddles in 3-DOF (Fig. 5), by mode pair.
+PLANE_LETTERS = {(1, 2): "alpha", (1, 3): "beta", (2, 3): "gamma"}
+
+
+@dataclass
+class CriticalPoint:
+    """A critical point of the slow flow.
+
+    Attributes
+    ----------
+    amplitudes : ndarray (n,)
+        Modal amplitudes ``A_i`` (non-negative representative of the symmetric copies).
+    eigenvalues : ndarray (n,)
+        Eigenvalues of the slow-flow Jacobian there (real for axial points).
+    stable : bool
+        All eigenvalues have negative real part.
+    kind : str
+        ``"node"`` (stable), ``"saddle"`` or ``"source"``.
+    modes : tuple of int
+        The 1-based modes with non-zero amplitude.
+    out_of_plane_eigenvalues : ndarray or None
+        For planar points: eigenvalues along the modes outside the plane (eq. 9).
+    label : str or None
+        For planar points: ``"alpha-"``, ``"beta+"``, ... in 3-DOF (Fig. 5); ``-`` is an
+        attracting saddle (out-of-plane eigenvalues negative), ``+`` a repelling one.
+    """
+
+    amplitudes: np.ndarray
+    eigenvalues: np.ndarray
+    stable: bool
+    kind: str
+    modes: tuple
+    out_of_plane_eigenvalues: np.ndarray | None = None
+    label: str | None = None
+    extra: dict = field(default_factory=dict)
+
+    def as_row(self) -> dict:
+        row = {"modes": self.modes, "kind": self.kind, "stable": self.stable, "label": self.label}
+        row.update({f"A{i + 1}": a for i, a in enumerate(self.amplitudes)})
+        row.update({f"lambda{i + 1}": np.real(e) for i, e in enumerate(self.eigenvalues)})
+        return row
+
+
+def points_to_frame(points):
+    """Table (pandas DataFrame) of a list of :class:`CriticalPoint`."""
+    import pandas as pd
+
+    return pd.DataFrame([p.as_row() for p in points])
+
+
+def _classify(eigenvalues):
+    re = np.real(eigenvalues)
+    if np.all(re < 0):
+        return True, "node"
+    if np.all(re > 0):
+        return False, "source"
+    return False, "saddle"
+
+
+def _check(chain, forcing):
+    if not isinstance(chain, Chain):
+        raise ValueError("`chain` must be a saf_core.Chain")
+    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
+        raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+
+
+# ---------------------------------------------------------------------------
+# Heaviside single-mode balance (eq. 18)
+# ---------------------------------------------------------------------------
+
+def heaviside_gain(delta_hat):
+    """``f_8(delta) = pi - arccos(delta) + delta*sqrt(1 - delta^2)`` of eq. 18, clipped to [-1, 1]."""
+    d = np.clip(delta_hat, -1.0, 1.0)
+    return np.pi - np.arccos(d) + d * np.sqrt(1 - d * d)
+
+
+def heaviside_sdof_rhs(A, *, omega, beta, q_tilde, x0):
+    """Right-hand side ``f~(A)`` of eq. 18 for one mode (tip participation absorbed in ``A``).
+
+    Examples
+    --------
+    >>> float(heaviside_sdof_rhs(0.01, omega=1.0, beta=0.02, q_tilde=1.5, x0=0.03))
+    5e-05
+    """
+    A = np.asarray(A, dtype=float)
+    safe = np.where(A > 0, A, 1.0)
+    gain = np.where(A > abs(x0), heaviside_gain(x0 / safe) / np.pi, 1.0 if x0 > 0 else 0.0)
+    return beta * omega**2 * A / 2 * (-1 + q_tilde * gain)
+
+
+def heaviside_delta_hat(q_tilde, x0):
+    """Root ``delta^ = x0/(Phi A*)`` of the single-mode balance ``q~ f_8(delta^)/pi = 1``.
+
+    Returns NaN when no limit cycle exists: for ``x0 > 0`` one exists iff
+    ``1 < q~ < 2`` (stable, Table 4); for ``x0 < 0`` an unstable one exists iff ``q~ > 2``.
+    """
+    target = np.pi / q_tilde
+    if x0 > 0 and 1 < q_tilde < 2:
+        lo, hi = 0.0, 1.0
+    elif x0 < 0 and q_tilde > 2:
+        lo, hi = -1.0, 0.0
+    else:
+        return np.nan
+    return optimize.brentq(lambda d: heaviside_gain(d) - target, lo, hi, xtol=1e-15, rtol=1e-15)
+
+
+# ---------------------------------------------------------------------------
+# Axial points
+# ---------------------------------------------------------------------------
+
+def axial_amplitudes(chain: Chain, forcing) -> np.ndarray:
+    """Single-mode limit-cycle amplitudes ``A_k*`` (NaN where mode ``k`` has none).
+
+    Sign forcing: ``A_k* = 4 eps Phi_nk / (beta pi omega_k^3)`` (eqs. 6-7).
+    Heaviside forcing: ``A_k* = x0 / (Phi_nk delta^_k)`` with ``delta^_k`` the root of eq. 18.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1.0], [1.0], beta=0.02)
+    >>> float(axial_amplitudes(ch, saf.SignForcing(0.02))[0]) == 4 / np.pi
+    True
+    """
+    _check(chain, forcing)
+    tip, omega = chain.tip, chain.omega
+    if isinstance(forcing, SignForcing):
+        return 4 * forcing.eps * tip / (chain.beta * np.pi * omega**3)
+    q_tilde = chain.q_tilde(forcing.eps)
+    delta = np.array([heaviside_delta_hat(q, forcing.x0) for q in q_tilde])
+    return forcing.x0 / (tip * delta)
+
+
+def axial_eigenvalues(chain: Chain, forcing) -> np.ndarray:
+    """Eigenvalues at each axial point: row ``k`` holds the ``n`` eigenvalues at mode ``k``'s cycle.
+
+    Sign forcing: ``-beta omega_k^2/2`` along mode ``k`` and ``-(beta omega_j^2/4)(2 - q_kj)``
+    along mode ``j`` (eqs. 6-7, Section 2.3.1).  Heaviside: eqs. 13-14 generalised,
+    ``-(beta omega_j^2/2)(1 - q~_j arccos(-delta^_k)/pi)`` along ``j`` and
+    ``-(beta omega_k^2 q~_k/pi) delta^_k sqrt(1 - delta^_k^2)`` along ``k``.  NaN rows for
+    modes without a cycle.
+    """
+    _check(chain, forcing)
+    n = chain.n
+    rates = chain.decay_rates  # beta omega^2 / 2
+    if isinstance(forcing, SignForcing):
+        lam = -(rates[None, :] / 2) * (2 - chain.q_matrix)
+        lam[np.diag_indices(n)] = -rates
+        return lam
+    q_tilde = chain.q_tilde(forcing.eps)
+    lam = np.full((n, n), np.nan)
+    for k in range(n):
+        d = heaviside_delta_hat(q_tilde[k], forcing.x0)
+        if np.isnan(d):
+            continue
+        lam[k] = -rates * (1 - q_tilde * np.arccos(-d) / np.pi)
+        lam[k, k] = -2 * rates[k] * q_tilde[k] / np.pi * d * np.sqrt(1 - d * d)
+    return lam
+
+
+def axial_points(chain: Chain, forcing) -> list[CriticalPoint]:
+    """One :class:`CriticalPoint` per mode that has a single-mode limit cycle.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
+    >>> [p.kind for p in saf.axial_points(ch, saf.SignForcing(0.02))]
+    ['node', 'node']
+    """
+    amplitudes = axial_amplitudes(chain, forcing)
+    eigen = axial_eigenvalues(chain, forcing)
+    points = []
+    for k in range(chain.n):
+        if not np.isfinite(amplitudes[k]):
+            continue
+        A = np.zeros(chain.n)
+        A[k] = amplitudes[k]
+        stable, kind = _classify(eigen[k])
+        points.append(CriticalPoint(A, eigen[k].copy(), stable, kind, (k + 1,)))
+    return points
+
+
+def axial_stability(chain: Chain, forcing) -> np.ndarray:
+    """Boolean per mode: its single-mode limit cycle exists and is stable (Tables 1, 3)."""
+    eigen = axial_eigenvalues(chain, forcing)
+    return np.array([bool(np.all(np.isfinite(row)) and np.all(row < 0)) for row in eigen])
+
+
+def stability_code(chain: Chain, forcing) -> str:
+    """One letter per mode, ``S`` if its single-mode limit cycle exists and is stable, else ``U``.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
+    >>> saf.stability_code(ch, saf.SignForcing(0.02))
+    'SS'
+    """
+    return "".join("S" if s else "U" for s in axial_stability(chain, forcing))
+
+
+def trivial_point(chain: Chain, forcing) -> CriticalPoint:
+    """The equilibrium ``A = 0``.
+
+    Under sign forcing it is always unstable (the slow flow is not differentiable
+    there; every amplitude grows at rate ``2 eps Phi_ni/(pi omega_i)``): eigenvalues
+    are reported as ``+inf``.  Under Heaviside forcing with ``x0 > 0`` it is stable iff
+    all ``q~_i < 1`` (Table 4); with ``x0 < 0`` always stable.
+    """
+    _check(chain, forcing)
+    n = chain.n
+    if isinstance(forcing, SignForcing):
+        eig = np.full(n, np.inf)
+    else:
+        q_tilde = chain.q_tilde(forcing.eps)
+        active = 1.0 if forcing.x0 > 0 else (0.5 if forcing.x0 == 0 else 0.0)
+        eig = chain.decay_rates * (-1 + q_tilde * active)
+    stable, kind = _classify(eig)
+    return CriticalPoint(np.zeros(n), eig, stable, kind, ())
+
+
+def amplitude_bounds(chain: Chain, forcing) -> np.ndarray:
+    """Upper bounds ``L_k`` on every critical point's amplitudes (eq. 11, Appendix A).
+
+    At a critical point ``sum_i omega_i^4 A_i (A_i - A_i*) <= 0``, an ellipsoid; its
+    extent along mode ``k`` gives ``L_k = (A_k*/2)(1 + sqrt(sum_i q_ki))`` for any ``n``
+    (for ``n = 3, k = 1`` this is eq. 11's ``L_1``).  Derived for sign forcing only.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1.0], [1.0], beta=0.02)
+    >>> bool(np.isclose(saf.amplitude_bounds(ch, saf.SignForcing(0.02))[0], 4 / np.pi))
+    True
+    """
+    _check(chain, forcing)
+    if not isinstance(forcing, SignForcing):
+        raise ValueError("`forcing`: the bounds of eq. 11 are derived for SignForcing only")
+    a_star = axial_amplitudes(chain, forcing)
+    return a_star / 2 * (1 + np.sqrt(chain.q_matrix.sum(axis=1)))
+
+
+# ---------------------------------------------------------------------------
+# Planar mixed-mode points (sign forcing)
+# ---------------------------------------------------------------------------
+
+def mixed_mode_ratio(q: float) -> float:
+    """Root ``delta`` of ``F(delta) = 0`` (eq. 5) for a pair with ratio ``q``; NaN outside (0.5, 2).
+
+    With ``m = delta^2`` (``delta < 1``) the balance reads ``E(m) = q B(m)``, and with
+    ``m = delta^-2`` (``delta > 1``) it reads ``B(m) = q E(m)``, where
+    ``B(m) = (E(m) - (1-m)K(m))/m``; ``E/B`` falls from 2 to 1 on ``0 <= m <= 1``.
+
+    Examples
+    --------
+    >>> mixed_mode_ratio(1.0)
+    1.0
+    >>> bool(np.isnan(mixed_mode_ratio(2.5)))
+    True
+    """
+    q = float(q)
+    if not 0.5 < q < 2:
+        return np.nan
+    if q == 1:
+        return 1.0
+    if q > 1:
+        m = optimize.brentq(lambda m: special.ellipe(m) - q * elliptic_b(m), 0.0, 1.0, xtol=1e-15, rtol=1e-15)
+        return float(np.sqrt(m))
+    m = optimize.brentq(lambda m: elliptic_b(m) - q * special.ellipe(m), 0.0, 1.0, xtol=1e-15, rtol=1e-15)
+    return float(1 / np.sqrt(m))
+
+
+def out_of_plane_eigenvalue(chain: Chain, forcing: SignForcing, amplitudes, mode: int) -> float:
+    """Eigenvalue along an inactive ``mode`` (1-based) at a two-mode point (eq. 9).
+
+    ``lambda = -beta omega_l^2/2 + 2 eps Phi_nl^2 K(m) / (pi^2 a_max)`` where
+    ``a = Phi_n omega A`` over the two active modes and ``m = (a_min/a_max)^2``: the
+    density at zero of the two-mode tip velocity sets the rate.
+    """
+    a = np.abs(np.asarray(amplitudes, float) * chain.tip * chain.omega)
+    active = a[a > 0]
+    a_max, a_min = active.max(), active.min()
+    l = mode - 1
+    return float(-chain.decay_rates[l]
+                 + 2 * forcing.eps * chain.tip[l] ** 2 * special.ellipk((a_min / a_max) ** 2) / (np.pi**2 * a_max))
+
+
+def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> list[CriticalPoint]:
+    """Planar mixed-mode critical points with exactly the two ``modes`` active.
+
+    Sign forcing: at most one point (per quadrant) from eq. 5, existing iff
+    ``0.5 < q_ij < 2`` (Table 2); it is always a saddle in its plane.  Heaviside forcing:
+    found numerically from the two-mode balance (no closed form exists, Section 3.1).
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
+    >>> [p.kind for p in saf.mixed_points(ch, saf.SignForcing(0.02), modes=(1, 2))]
+    ['saddle']
+    """
+    _check(chain, forcing)
+    try:
+        i, j = sorted(int(m) for m in modes)
+    except (TypeError, ValueError):
+        raise ValueError("`modes` must be two mode numbers (1-based)") from None
+    if not (1 <= i < j <= chain.n):
+        raise ValueError(f"`modes` must be two distinct modes in 1..{chain.n}, got {modes!r}")
+    sf = SlowFlow(chain, forcing)
+    if isinstance(forcing, SignForcing):
+        delta = mixed_mode_ratio(chain.q_matrix[i - 1, j - 1])
+        if np.isnan(delta):
+            return []
+        from .slowflow import sign_average_two_modes
+
+        g_i, g_j = sign_average_two_modes(1.0, delta)
+        coupling = forcing.eps * chain.tip / chain.omega
+        A = np.zeros(chain.n)
+        A[i - 1] = coupling[i - 1] * g_i / chain.decay_rates[i - 1]
+        A[j - 1] = coupling[j - 1] * g_j / chain.decay_rates[j - 1]
+        candidates = [A]
+    else:
+        candidates = _heaviside_planar_candidates(sf, i - 1, j - 1)
+    return [_make_point(sf, A) for A in candidates]
+
+
+def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
+    scale = np.nanmax(np.r_[axial_amplitudes(sf.chain, sf.forcing), abs(sf.forcing.x0) / sf.chain.tip])
+    found = []
+    grid = np.linspace(0.05, 1.5, 6) * scale
+    for a in grid:
+        for b in grid:
+            def plane_rhs(x):
+                A = np.zeros(sf.n)
+                A[[i, j]] = x
+                return sf.rhs(A)[[i, j]] / sf.chain.decay_rates[[i, j]]
+            sol = optimize.root(plane_rhs, [a, b], method="hybr", options={"xtol": 1e-12})
+            x = np.abs(sol.x)
+            if sol.success and np.all(x > 1e-6 * scale) and np.max(np.abs(plane_rhs(x))) < 1e-9:
+                if not any(np.allclose(x, y, rtol=1e-6) for y in found):
+                    found.append(x)
+    out = []
+    for x in found:
+        A = np.zeros(sf.n)
+        A[[i, j]] = x
+        out.append(A)
+    return out
+
+
+def _make_point(sf: SlowFlow, A) -> CriticalPoint:
+    A = np.asarray(A, dtype=float)
+    J = sf.jacobian(A)
+    eig = np.linalg.eigvals(J)
+    eig = eig[np.argsort(np.real(eig))]
+    stable, kind = _classify(eig)
+    active = tuple(int(k) + 1 for k in np.flatnonzero(A != 0))
+    point = CriticalPoint(A, eig, stable, kind, active)
+    if len(active) == 2 and sf.n > 2:
+        inactive = [k for k in range(sf.n) if A[k] == 0]
+        if isinstance(sf.forcing, SignForcing):
+            out = np.array([out_of_plane_eigenvalue(sf.chain, sf.forcing, A, k + 1) for k in inactive])
+        else:
+            out = np.real(np.diag(J)[inactive])
+        point.out_of_plane_eigenvalues = out
+        sign = "-" if np.all(out < 0) else "+"
+        letter = PLANE_LETTERS.get(active) if sf.n == 3 else None
+        point.label = f"{letter}{sign}" if letter else f"P{active[0]}{active[1]}{sign}"
+    return point
+
+
+# ---------------------------------------------------------------------------
+# Numerical search of the bounded domain (eq. 11)
+# ---------------------------------------------------------------------------
+
+def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds=None,
+                         tol: float = 1e-10) -> list[CriticalPoint]:
+    """Multi-start root finding for every critical point in the non-negative orthant.
+
+    Starts are drawn uniformly in the box ``[0, L]`` (``L`` from eq. 11 for sign forcing,
+    or ``bounds``) plus every axis, plane and corner of it; each Newton-type solve
+    (``scipy.optimize.root``, analytic Jacobian) that converges is kept once
+    (deduplicated in relative amplitude).  The trivial point is not reported.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
+    >>> pts = saf.find_critical_points(saf.SlowFlow(ch, saf.SignForcing(0.02)), n_starts=10)
+    >>> sorted(p.modes for p in pts)
+    [(1,), (1, 2), (2,)]
+    """
+    if not isinstance(sf, SlowFlow):
+        raise ValueError("`sf` must be a SlowFlow")
+    if int(n_starts) < 1:
+        raise ValueError("`n_starts` must be a positive integer")
+    n = sf.n
+    if bounds is None:
+        if isinstance(sf.forcing, SignForcing):
+            bounds = amplitude_bounds(sf.chain, sf.forcing)
+        else:
+            a_star = axial_amplitudes(sf.chain, sf.forcing)
+            scale = np.nanmax(np.r_[a_star, 10 * abs(sf.forcing.x0) / sf.chain.tip.min()])
+            bounds = np.full(n, 2 * scale)
+    bounds = np.asarray(bounds, dtype=float)
+    if bounds.shape != (n,) or not np.all(np.isfinite(bounds)) or np.any(bounds <= 0):
+        raise ValueError(f"`bounds` must be {n} positive finite numbers")
+    rng = np.random.default_rng(seed)
+    starts = [rng.uniform(0.05, 1.0, n) * bounds for _ in range(int(n_starts))]
+    for mask in range(1, 2**n):  # every face of the box, scaled to its middle
+        sel = np.array([(mask >> k) & 1 for k in range(n)], bool)
+        for frac in (0.3, 0.7):
+            starts.append(np.where(sel, frac * bounds, 0.0))
+    rates = sf.decay * bounds
+
+    def scaled(A):
+        return sf.rhs(A) / rates
+
+    def scaled_jac(A):
+        return sf.jacobian(A) / rates[:, None]
+
+    found = []
+    for A0 in starts:
+        try:
+            sol = optimize.root(scaled, A0, jac=scaled_jac, method="hybr", options={"xtol": 1e-13})
+        except ValueError:  # reached the non-differentiable origin
+            continue
+        A = np.abs(sol.x)
+        A[A < 1e-9 * bounds] = 0.0
+        if not np.any(A > 0) or np.any(A > 1.5 * bounds):
+            continue
+        if np.max(np.abs(scaled(A))) > tol:
+            continue
+        if any(np.allclose(A, B, rtol=1e-6, atol=1e-8 * bounds.max()) for B in found):
+            continue
+        found.append(A)
+    points = [_make_point(sf, A) for A in found]
+    return sorted(points, key=lambda p: (len(p.modes), p.modes))

@@ -1,0 +1,275 @@
+"""Averaged (slow-flow) amplitude equations of the chain, for any number of modes.
+
+Sign forcing (eq. 2)::
+
+    dA_i/dt = -beta*omega_i**2*A_i/2 + (eps*Phi_ni/omega_i) * G_i(b),
+    G_i(b) = E[sign(sum_j b_j sin(theta_j)) sin(theta_i)],   b_j = Phi_nj*omega_j*A_j,
+
+Heaviside forcing (eq. 12; the cross terms average to zero)::
+
+    dA_i/dt = (beta*omega_i**2*A_i/2) * (-1 + 2*q~_i * P_i(p)),
+    P_i(p) = E[sin(theta_i)**2 * H(x0 + sum_j p_j cos(theta_j))],   p_j = Phi_nj*A_j,
+
+with independent phases uniform on ``[0, 2*pi)``.  Amplitudes may be signed (the
+flow is odd in each ``A_i``, as in the symmetric phase portraits of Fig. 2).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import integrate, special
+
+from . import _phase_average as pa
+from ._validation import as_amplitudes
+from .chain import Chain
+from .forcing import HeavisideForcing, SignForcing
+
+METHODS = ("auto", "closed_form", "quadrature")
+
+
+def elliptic_b(m):
+    """``B(m) = (E(m) - (1-m) K(m)) / m``, evaluated without cancellation.
+
+    Carlson form ``R_F(0, 1-m, 1) - R_D(0, 1-m, 1)/3``; ``B(0) = pi/4``, ``B(1) = 1``.
+    """
+    m = np.asarray(m, dtype=float)
+    y = 1.0 - m
+    at_one = y <= 0
+    y_safe = np.where(at_one, 0.5, y)
+    value = special.elliprf(0.0, y_safe, 1.0) - special.elliprd(0.0, y_safe, 1.0) / 3
+    return np.where(at_one, 1.0, value)
+
+
+def sign_average_two_modes(a1, a2):
+    """Closed form of ``G_1, G_2`` for two non-negative contributions (eqs. 3-4).
+
+    ``delta = a2/a1``; for ``delta <= 1``: ``G_1 = 4 E(delta^2)/pi^2`` and
+    ``G_2 = 4 delta B(delta^2)/pi^2``; for ``delta > 1`` the roles swap.  At
+    ``delta = 1`` both equal ``4/pi^2`` (the logarithmic singularity of ``K``
+    cancels inside ``B``).
+    """
+    a1 = np.asarray(a1, dtype=float)
+    a2 = np.asarray(a2, dtype=float)
+    big = np.maximum(a1, a2)
+    small = np.minimum(a1, a2)
+    safe_big = np.where(big > 0, big, 1.0)
+    r = small / safe_big
+    major = 4 / np.pi**2 * special.ellipe(r * r)
+    minor = 4 / np.pi**2 * r * elliptic_b(r * r)
+    g1 = np.where(a1 >= a2, major, minor)
+    g2 = np.where(a1 >= a2, minor, major)
+    zero = big == 0
+    return np.where(zero, 0.0, g1), np.where(zero, 0.0, g2)
+
+
+def _sign_columns(n, k, jacobian):
+    others = [j for j in range(n) if j != k]
+    pos = {j: l for l, j in enumerate(others)}
+    cols = []
+    for i in range(n):  # G_i
+        cols.append(pa.Column(1) if i == k else pa.Column(0, ((pos[i], 1, 0),)))
+    for i in range(n if jacobian else 0):  # dG_i/da_j, j != k
+        for j in others:
+            if i == k:
+                cols.append(pa.Column(3, ((pos[j], 1, 0),)))
+            else:
+                cols.append(pa.Column(2, ((pos[i], 1, 0), (pos[j], 1, 0))))
+    return others, cols
+
+
+def sign_average(a, *, jacobian=False, nodes=pa.NODES_PER_PIECE):
+    """General-path ``G(a)`` (and ``dG/da``) for non-negative contributions ``a`` (n,).
+
+    The largest contribution's phase is integrated in closed form; see
+    :mod:`saf_core._phase_average`.  ``dG_i/da_k`` for the largest one follows from
+    the degree-0 homogeneity of ``G`` (Euler's relation).
+    """
+    a = np.asarray(a, dtype=float)
+    n = a.size
+    if not np.any(a > 0):
+        if jacobian:
+            raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
+        return np.zeros(n)
+    k = int(np.argmax(a))
+    others, cols = _sign_columns(n, k, jacobian)
+    ak = a[k]
+    vals = pa.nested_expectation(a[others], lambda d: pa.sign_inner(d, ak), [-ak, ak], cols, nodes)
+    g = vals[:n]
+    if not jacobian:
+        return g
+    J = np.zeros((n, n))
+    J[:, others] = vals[n:].reshape(n, n - 1)
+    J[:, k] = -(J[:, others] @ a[others]) / ak
+    return g, J
+
+
+def _heaviside_columns(n, k, jacobian):
+    others = [j for j in range(n) if j != k]
+    pos = {j: l for l, j in enumerate(others)}
+    cols = []
+    for i in range(n):  # P_i
+        cols.append(pa.Column(1) if i == k else pa.Column(0, ((pos[i], 0, 2),)))
+    if not jacobian:
+        return others, cols
+    for i in range(n):  # dP_i/dd-weighted: x0 term of dP_i/dp_k
+        cols.append(pa.Column(3) if i == k else pa.Column(2, ((pos[i], 0, 2),)))
+    for i in range(n):  # dP_i/dp_j, j != k
+        for j in others:
+            if i == k:
+                cols.append(pa.Column(3, ((pos[j], 1, 0),)))
+            else:
+                cols.append(pa.Column(2, ((pos[i], 0, 2), (pos[j], 1, 0))))
+    return others, cols
+
+
+def heaviside_average(p, x0, *, jacobian=False, nodes=pa.NODES_PER_PIECE):
+    """General-path ``P(p)`` (and ``dP/dp``) for non-negative contributions ``p`` (n,)."""
+    p = np.asarray(p, dtype=float)
+    n = p.size
+    if not np.any(p > 0):
+        level = 0.25 if x0 == 0 else 0.5 * (x0 > 0)
+        P = np.full(n, level)
+        return (P, np.zeros((n, n))) if jacobian else P
+    k = int(np.argmax(p))
+    others, cols = _heaviside_columns(n, k, jacobian)
+    pk = p[k]
+    vals = pa.nested_expectation(p[others], lambda d: pa.heaviside_inner(d, pk, x0),
+                                 [-x0 - pk, -x0 + pk], cols, nodes)
+    P = vals[:n]
+    if not jacobian:
+        return P
+    J = np.zeros((n, n))
+    J[:, others] = vals[2 * n:].reshape(n, n - 1)
+    J[:, k] = -(x0 * vals[n:2 * n] + J[:, others] @ p[others]) / pk
+    return P, J
+
+
+@dataclass
+class SlowFlowTrajectory:
+    """Result of :meth:`SlowFlow.integrate`: times ``t`` and amplitudes ``A`` (n, len(t))."""
+
+    t: np.ndarray
+    A: np.ndarray
+    success: bool
+    message: str
+
+    def to_frame(self):
+        import pandas as pd
+
+        df = pd.DataFrame(self.A.T, columns=[f"A{i + 1}" for i in range(self.A.shape[0])])
+        df.insert(0, "t", self.t)
+        return df
+
+
+class SlowFlow:
+    """Averaged amplitude equations of a chain under a discontinuous tip force.
+
+    Parameters
+    ----------
+    chain : Chain
+    forcing : SignForcing or HeavisideForcing
+    method : {"auto", "closed_form", "quadrature"}
+        ``"auto"`` uses the closed forms where they exist (one mode; two modes under
+        sign forcing, eqs. 3-4) and the general phase-average quadrature otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np, saf_core as saf
+    >>> ch = saf.Chain([1.0], [1.0], beta=0.02)
+    >>> sf = saf.SlowFlow(ch, saf.SignForcing(eps=0.02))
+    >>> A_star = 4 * 0.02 / (np.pi * 0.02)          # SDOF limit cycle, Section 2.1
+    >>> abs(float(sf.rhs([A_star])[0])) < 1e-15
+    True
+    """
+
+    def __init__(self, chain: Chain, forcing, method: str = "auto"):
+        if not isinstance(chain, Chain):
+            raise ValueError("`chain` must be a saf_core.Chain")
+        if not isinstance(forcing, (SignForcing, HeavisideForcing)):
+            raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+        if method not in METHODS:
+            raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+        has_closed_form = chain.n == 1 or (chain.n == 2 and isinstance(forcing, SignForcing))
+        if method == "closed_form" and not has_closed_form:
+            raise ValueError("`method`='closed_form' exists only for n = 1, and n = 2 with sign forcing")
+        self.chain = chain
+        self.forcing = forcing
+        self.method = ("closed_form" if has_closed_form else "quadrature") if method == "auto" else method
+        self.decay = chain.decay_rates
+        self._tip = chain.tip
+        self._omega = chain.omega
+
+    @property
+    def n(self) -> int:
+        return self.chain.n
+
+    # -- right-hand side -----------------------------------------------------------
+    def rhs(self, A):
+        """``dA/dt`` at amplitudes ``A`` of shape ``(..., n)`` (eq. 2 / eq. 12)."""
+        A = as_amplitudes(A, self.n)
+        if isinstance(self.forcing, SignForcing):
+            return self._sign_rhs(A)
+        return self._heaviside_rhs(A)
+
+    def _sign_rhs(self, A):
+        b = A * (self._tip * self._omega)
+        if self.method == "closed_form":
+            a = np.abs(b)
+            if self.n == 1:
+                g = np.where(a > 0, 2 / np.pi, 0.0)
+            else:
+                g = np.stack(sign_average_two_modes(a[..., 0], a[..., 1]), axis=-1)
+        else:
+            flat = np.abs(b).reshape(-1, self.n)
+            g = np.array([sign_average(row) for row in flat]).reshape(A.shape)
+        coupling = self.forcing.eps * self._tip / self._omega
+        return -self.decay * A + coupling * np.sign(b) * g
+
+    def heaviside_fraction(self, A):
+        """``P_i(A)`` of eq. 12: share of ``sin^2(theta_i)`` spent in the active region."""
+        A = as_amplitudes(A, self.n)
+        p = np.abs(A * self._tip).reshape(-1, self.n)
+        x0 = self.forcing.x0
+        return np.array([heaviside_average(row, x0) for row in p]).reshape(A.shape)
+
+    def _heaviside_rhs(self, A):
+        q_tilde = self.chain.q_tilde(self.forcing.eps)
+        return self.decay * A * (-1 + 2 * q_tilde * self.heaviside_fraction(A))
+
+    # -- Jacobian ------------------------------------------------------------------
+    def jacobian(self, A):
+        """``d(dA/dt)/dA`` of shape ``(..., n, n)``, from the same phase averages."""
+        A = as_amplitudes(A, self.n)
+        flat = A.reshape(-1, self.n)
+        rows = [self._jacobian_one(row) for row in flat]
+        return np.array(rows).reshape(A.shape + (self.n,))
+
+    def _jacobian_one(self, A):
+        sigma = np.where(A < 0, -1.0, 1.0)
+        if isinstance(self.forcing, SignForcing):
+            scale = self._tip * self._omega
+            g, dg = sign_average(np.abs(A * scale), jacobian=True)
+            coupling = self.forcing.eps * self._tip / self._omega
+            return (-np.diag(self.decay)
+                    + (coupling * sigma)[:, None] * dg * (sigma * scale)[None, :])
+        q_tilde = self.chain.q_tilde(self.forcing.eps)
+        P, dP = heaviside_average(np.abs(A * self._tip), self.forcing.x0, jacobian=True)
+        gain = 2 * q_tilde * self.decay
+        return (np.diag(self.decay * (-1 + 2 * q_tilde * P))
+                + (gain * A)[:, None] * dP * (sigma * self._tip)[None, :])
+
+    # -- trajectories --------------------------------------------------------------
+    def integrate(self, A0, t_span, t_eval=None, rtol=1e-9, atol=None):
+        """Integrate the slow flow from ``A0`` over ``t_span`` (scipy ``solve_ivp``, RK45)."""
+        A0 = as_amplitudes(A0, self.n, "A0")
+        if A0.ndim != 1:
+            raise ValueError(f"`A0` must have shape ({self.n},), got {A0.shape}")
+        t_span = tuple(float(t) for t in t_span)
+        if len(t_span) != 2 or not all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
+            raise ValueError("`t_span` must be (t0, t1) with finite t1 > t0")
+        if atol is None:
+            atol = 1e-12 * max(1.0, float(np.max(np.abs(A0))))
+        sol = integrate.solve_ivp(lambda t, y: self.rhs(y), t_span, A0, t_eval=t_eval,
+                                  rtol=rtol, atol=atol, method="RK45")
+        return SlowFlowTrajectory(t=sol.t, A=sol.y, success=bool(sol.success), message=sol.message)
