@@ -6,5 +6,42 @@ Public names are re-exported here; see the submodules for details.
 """
 from .chain import AveragingValidityWarning, Chain
 from .forcing import HeavisideForcing, SignForcing
+from .slowflow import SlowFlow, SlowFlowTrajectory
+from .critical import (
+    CriticalPoint,
+    amplitude_bounds,
+    axial_amplitudes,
+    axial_eigenvalues,
+    axial_points,
+    axial_stability,
+    find_critical_points,
+    mixed_mode_ratio,
+    mixed_points,
+    out_of_plane_eigenvalue,
+    points_to_frame,
+    stability_code,
+    trivial_point,
+)
 
-__all__ = ["AveragingValidityWarning", "Chain", "HeavisideForcing", "SignForcing"]
+__all__ = [
+    "AveragingValidityWarning", "Chain", "HeavisideForcing", "SignForcing",
+    "SlowFlow", "SlowFlowTrajectory",
+    "CriticalPoint", "amplitude_bounds", "axial_amplitudes", "axial_eigenvalues", "axial_points",
+    "axial_stability", "find_critical_points", "mixed_mode_ratio", "mixed_points",
+    "out_of_plane_eigenvalue", "points_to_frame", "stability_code", "trivial_point",
+]
+from .design import DesignError, design_for_q, design_for_q_tilde
+
+__all__ += ["DesignError", "design_for_q", "design_for_q_tilde"]
+from . import plotting, records
+from .plotting import frame_grid, frame_slider
+from .records import record
+
+__all__ += ["plotting", "records", "frame_grid", "frame_slider", "record"]
+from .simulate import SimulationResult, modal_amplitudes, simulate
+from .basins import (BasinResult, InitialConditions, basin_fractions, label_attractor,
+                     sample_initial_conditions)
+
+__all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult",
+            "InitialConditions", "basin_fractions", "label_attractor",
+            "sample_initial_conditions"]

@@ -65,9 +65,9 @@ class Chain:
     >>> import saf_core as saf
     >>> ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
     >>> ch.n, ch.omega.round(4).tolist()
-    (2, [0.8403, 4.7241])
-    >>> float(ch.q[0]).__round__(4)
-    0.7456
+    (2, [0.9744, 4.0793])
+    >>> round(float(ch.q[0]), 4)
+    1.0081
     """
 
     masses: np.ndarray

@@ -137,7 +137,7 @@ def axial_amplitudes(chain: Chain, forcing) -> np.ndarray:
     --------
     >>> import saf_core as saf
     >>> ch = saf.Chain([1.0], [1.0], beta=0.02)
-    >>> float(axial_amplitudes(ch, saf.SignForcing(0.02))[0]) == 4 / np.pi
+    >>> bool(np.isclose(axial_amplitudes(ch, saf.SignForcing(0.02))[0], 4 / np.pi, rtol=1e-14))
     True
     """
     _check(chain, forcing)
@@ -147,6 +147,42 @@ def axial_amplitudes(chain: Chain, forcing) -> np.ndarray:
     q_tilde = chain.q_tilde(forcing.eps)
     delta = np.array([heaviside_delta_hat(q, forcing.x0) for q in q_tilde])
     return forcing.x0 / (tip * delta)
+
+
+def sign_axial_growth(q_matrix) -> np.ndarray:
+    """Axial eigenvalues under sign forcing in units of the decay rates ``beta omega_j^2/2``.
+
+    Row ``k``: ``-1`` along mode ``k`` and ``-(2 - q_kj)/2`` along mode ``j`` (eqs. 6-7),
+    so mode ``k``'s cycle is stable iff ``q_kj < 2`` for every ``j != k`` (Table 1).
+    """
+    q_matrix = np.asarray(q_matrix, dtype=float)
+    growth = -(2 - q_matrix) / 2
+    growth[np.diag_indices(q_matrix.shape[0])] = -1.0
+    return growth
+
+
+def heaviside_axial_growth(q_tilde, x0_sign: float = 1.0) -> np.ndarray:
+    """Axial eigenvalues under Heaviside forcing in units of ``beta omega_j^2/2`` (eqs. 13-14).
+
+    Row ``k`` (NaN if mode ``k`` has no cycle): ``-(1 - q~_j arccos(-delta^_k)/pi)``
+    along ``j != k`` and ``-2 q~_k delta^_k sqrt(1 - delta^_k^2)/pi`` along ``k``.  Only the
+    sign of ``x0`` matters: ``delta^_k`` depends on ``q~_k`` alone.
+    """
+    q_tilde = np.asarray(q_tilde, dtype=float)
+    n = q_tilde.size
+    growth = np.full((n, n), np.nan)
+    for k in range(n):
+        d = heaviside_delta_hat(q_tilde[k], x0_sign)
+        if np.isnan(d):
+            continue
+        growth[k] = -(1 - q_tilde * np.arccos(-d) / np.pi)
+        growth[k, k] = -2 * q_tilde[k] / np.pi * d * np.sqrt(1 - d * d)
+    return growth
+
+
+def code_from_growth(growth) -> str:
+    """``S``/``U`` per mode from a matrix of axial eigenvalue rows (NaN row: no cycle)."""
+    return "".join("S" if np.all(np.isfinite(row)) and np.all(row < 0) else "U" for row in growth)
 
 
 def axial_eigenvalues(chain: Chain, forcing) -> np.ndarray:
@@ -159,21 +195,11 @@ def axial_eigenvalues(chain: Chain, forcing) -> np.ndarray:
     modes without a cycle.
     """
     _check(chain, forcing)
-    n = chain.n
-    rates = chain.decay_rates  # beta omega^2 / 2
     if isinstance(forcing, SignForcing):
-        lam = -(rates[None, :] / 2) * (2 - chain.q_matrix)
-        lam[np.diag_indices(n)] = -rates
-        return lam
-    q_tilde = chain.q_tilde(forcing.eps)
-    lam = np.full((n, n), np.nan)
-    for k in range(n):
-        d = heaviside_delta_hat(q_tilde[k], forcing.x0)
-        if np.isnan(d):
-            continue
-        lam[k] = -rates * (1 - q_tilde * np.arccos(-d) / np.pi)
-        lam[k, k] = -2 * rates[k] * q_tilde[k] / np.pi * d * np.sqrt(1 - d * d)
-    return lam
+        growth = sign_axial_growth(chain.q_matrix)
+    else:
+        growth = heaviside_axial_growth(chain.q_tilde(forcing.eps), np.sign(forcing.x0))
+    return growth * chain.decay_rates[None, :]
 
 
 def axial_points(chain: Chain, forcing) -> list[CriticalPoint]:
@@ -201,8 +227,7 @@ def axial_points(chain: Chain, forcing) -> list[CriticalPoint]:
 
 def axial_stability(chain: Chain, forcing) -> np.ndarray:
     """Boolean per mode: its single-mode limit cycle exists and is stable (Tables 1, 3)."""
-    eigen = axial_eigenvalues(chain, forcing)
-    return np.array([bool(np.all(np.isfinite(row)) and np.all(row < 0)) for row in eigen])
+    return np.array([c == "S" for c in stability_code(chain, forcing)])
 
 
 def stability_code(chain: Chain, forcing) -> str:
@@ -215,7 +240,7 @@ def stability_code(chain: Chain, forcing) -> str:
     >>> saf.stability_code(ch, saf.SignForcing(0.02))
     'SS'
     """
-    return "".join("S" if s else "U" for s in axial_stability(chain, forcing))
+    return code_from_growth(axial_eigenvalues(chain, forcing))
 
 
 def trivial_point(chain: Chain, forcing) -> CriticalPoint:
@@ -287,6 +312,24 @@ def mixed_mode_ratio(q: float) -> float:
         return float(np.sqrt(m))
     m = optimize.brentq(lambda m: elliptic_b(m) - q * special.ellipe(m), 0.0, 1.0, xtol=1e-15, rtol=1e-15)
     return float(1 / np.sqrt(m))
+
+
+def planar_saddle_growth(q_matrix, pair, mode) -> float:
+    """Out-of-plane eigenvalue of the planar saddle of ``pair`` along ``mode``, in units of
+    ``beta omega_l^2/2`` (eq. 9 in q-form); NaN if the saddle does not exist.
+
+    With ``delta`` from :func:`mixed_mode_ratio`, the larger tip-velocity contribution
+    ``h`` (``h = i`` if ``delta < 1``) and ``m = min(delta, 1/delta)^2``, the value is
+    ``-1 + q_hl K(m) / (2 E(m))``; its limits give eq. 10.
+    """
+    q_matrix = np.asarray(q_matrix, dtype=float)
+    i, j = (int(p) - 1 for p in pair)
+    l = int(mode) - 1
+    delta = mixed_mode_ratio(q_matrix[i, j])
+    if np.isnan(delta):
+        return np.nan
+    h, m = (i, delta**2) if delta <= 1 else (j, delta**-2)
+    return float(-1 + q_matrix[h, l] * special.ellipk(m) / (2 * special.ellipe(m)))
 
 
 def out_of_plane_eigenvalue(chain: Chain, forcing: SignForcing, amplitudes, mode: int) -> float:

@@ -25,7 +25,7 @@ class SignForcing:
     Examples
     --------
     >>> import saf_core as saf
-    >>> saf.SignForcing(eps=0.02).force(x_tip=0.0, v_tip=-1.0)
+    >>> float(saf.SignForcing(eps=0.02).force(x_tip=0.0, v_tip=-1.0))
     -0.02
     """
 
@@ -54,7 +54,7 @@ class HeavisideForcing:
     Examples
     --------
     >>> import saf_core as saf
-    >>> saf.HeavisideForcing(eps=0.05, x0=0.03).force(x_tip=0.0, v_tip=2.0)
+    >>> float(saf.HeavisideForcing(eps=0.05, x0=0.03).force(x_tip=0.0, v_tip=2.0))
     0.1
     """
 

@@ -1,0 +1,690 @@
+"""Inverse design: a physical chain for prescribed ``q`` or ``q~`` values.
+
+The stability results of the paper are stated in the modal ratios ``q_j`` (defined
+after eq. 5, generalised to ``q_ij`` in eqs. 6-7 and Table 1) for sign forcing and
+``q~_i`` (Table 3) for Heaviside forcing, not in masses and stiffnesses.  To simulate
+a point of Figs. 2, 6, 8 or 9 one needs a chain that realises it.  Such a chain is
+far from unique: ``q`` does not change when all masses or all stiffnesses are
+scaled, and ``n - 1`` targets leave ``n - 1`` further directions free.  This module
+picks, among the chains that hit the targets, the *least skewed* admissible one.
+
+Admissible means
+
+* every ratio ``m_i/m_1`` and ``k_i/k_1`` lies in ``[1/ratio_bound, ratio_bound]``;
+* no internal resonance: no frequency ratio ``omega_j/omega_i`` lies within
+  ``resonance_tol`` (relative) of an odd integer -- the square-wave forcing has odd
+  harmonics, and ratio 1 (repeated frequencies) is excluded the same way;
+* every mode lightly damped, ``beta*omega_i/2 <= LIGHT_DAMPING_LIMIT`` (the
+  assumption behind the averaging of eq. 2), so :class:`~saf_core.chain.Chain`
+  issues no warning.  Scaling all masses lowers every frequency and changes neither
+  ``q`` nor ``q~``, so by default ``m_1 = 1`` is raised when this needs it; with an
+  explicit ``mass_scale`` (or ``omega1``) it becomes a constraint on the design;
+* for :func:`design_for_q_tilde`, every entry left free stays at most ``free_max``.
+
+*Least skewed* means the smallest Euclidean norm of the log ratios
+``log(m_i/m_1)``, ``log(k_i/k_1)`` (``i >= 2``) -- the uniform chain scores 0.
+The optimum often lies on a constraint, typically a frequency ratio exactly
+``resonance_tol`` away from an odd integer (``omega_2/omega_1 = 3.06`` for
+``q = (0.1, 0.1)``); ask for a larger ``resonance_tol`` to keep a wider berth.
+
+Method: targets and constraints are expressed in log parameters, where ``q`` and
+``q~`` depend smoothly on the parameters through the eigenvalues and the tip
+entries of the modes (analytic eigen-derivatives).  A deterministic multi-start
+bounded least-squares search finds points of the solution manifold; each is then
+polished by SLSQP, minimising the skew along the manifold while keeping every
+frequency ratio inside the resonance-free band it started in; a final minimum-norm
+Newton step brings the targets to machine precision.  The least skewed candidate
+that passes an explicit check on the finished :class:`Chain` is returned.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from ._validation import as_positive_scalar, as_positive_vector
+from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain, stiffness_matrix
+
+#: Default bound on every mass ratio ``m_i/m_1`` and stiffness ratio ``k_i/k_1``.
+DEFAULT_RATIO_BOUND = 1e3
+#: Default relative distance a frequency ratio must keep from every odd integer.
+DEFAULT_RESONANCE_TOL = 0.02
+#: Default cap on the ``q~`` entries left free in :func:`design_for_q_tilde`; a clear
+#: margin below 1, where the trivial solution of that mode turns unstable (Table 3).
+DEFAULT_FREE_MAX = 0.9
+#: Relative accuracy to which the returned chain reproduces the targets.
+TARGET_RTOL = 1e-10
+
+# Interior margin (in log units) kept from inequality boundaries during the polish,
+# so that the final Newton correction and rounding cannot push a design across one.
+_LOG_MARGIN = 1e-5
+
+
+class DesignError(ValueError):
+    """No admissible chain realises the requested ``q`` / ``q~`` targets."""
+
+
+# ----------------------------------------------------------------------------
+# modal data and its derivatives with respect to log parameters
+# ----------------------------------------------------------------------------
+def _modal_log_derivatives(log_params: np.ndarray):
+    """Eigenvalues, tip entries and their log-derivatives for ``[log m, log k]``.
+
+    Returns ``lam`` (n,), ``tip`` (n,), and ``D`` of shape (2n, 2n): the Jacobian of
+    ``[log lam; log tip]`` with respect to ``[log m_1..m_n, log k_1..k_n]``, from the
+    standard first-order perturbation formulas of the symmetric pencil ``(K, M)``
+    with mass-normalised modes.
+    """
+    n = log_params.size // 2
+    m = np.exp(log_params[:n])
+    k = np.exp(log_params[n:])
+    lam, phi = scipy.linalg.eigh(stiffness_matrix(k), np.diag(m))
+    phi = phi * np.where(phi[-1] < 0, -1.0, 1.0)
+    # Elongation of spring p in mode a (spring 1 is tied to the ground).
+    stretch = phi - np.vstack([np.zeros((1, n)), phi[:-1]])
+    # Modal projections of dK/dlog k_p and dM/dlog m_p: entries [p, a, b].
+    gk = k[:, None, None] * stretch[:, :, None] * stretch[:, None, :]
+    gm = m[:, None, None] * phi[:, :, None] * phi[:, None, :]
+    # h[p, a, i] = phi_a^T (dK_p - lam_i dM_p) phi_i for either kind of parameter.
+    hk = gk
+    hm = -lam[None, None, :] * gm
+    gap = lam[None, :] - lam[:, None]          # gap[a, i] = lam_i - lam_a
+    np.fill_diagonal(gap, np.inf)
+    tip = phi[-1]
+    D = np.zeros((2 * n, 2 * n))
+    for block, h, g in ((slice(0, n), hm, gm), (slice(n, 2 * n), hk, np.zeros_like(gk))):
+        dlam = np.einsum("pii->pi", h)                                   # (p, i)
+        dtip = np.einsum("a,pai->pi", tip, h / gap[None]) \
+            - 0.5 * tip[None, :] * np.einsum("pii->pi", g)
+        D[:n, block] = (dlam / lam[None, :]).T
+        D[n:, block] = (dtip / tip[None, :]).T
+    return lam, tip, D
+
+
+# ----------------------------------------------------------------------------
+# the generic constrained design problem
+# ----------------------------------------------------------------------------
+@dataclass
+class _Problem:
+    """Targets and constraints in the free log parameters ``u``.
+
+    ``log_params = transform @ u`` gives ``[log m; log k]`` of a chain with unit
+    scales; ``outputs = out_matrix @ [log lam; log tip] + out_offset`` are the log
+    ``q`` (or log ``q~``) values; entries ``eq_idx`` must equal ``log_target`` and
+    entries ``cap_idx`` must stay below ``log_cap``.  ``ratio_idx`` are the entries
+    of ``u`` that are log mass/stiffness ratios (bounded, and penalised as skew).
+    ``damping_row @ log lam + damping_offset`` is ``log omega_n`` of the final chain,
+    kept below ``log_omega_max`` (infinite when the masses are scaled afterwards to
+    make every mode lightly damped).
+    """
+
+    n: int
+    transform: np.ndarray
+    out_matrix: np.ndarray
+    out_offset: np.ndarray
+    eq_idx: np.ndarray
+    log_target: np.ndarray
+    cap_idx: np.ndarray
+    log_cap: float
+    ratio_idx: np.ndarray
+    log_ratio_bound: float
+    resonance_tol: float
+    damping_row: np.ndarray
+    damping_offset: float
+    log_omega_max: float
+
+    def __post_init__(self):
+        self._cache_key = None
+        self._pairs = np.array([(i, j) for i in range(self.n) for j in range(i + 1, self.n)],
+                               dtype=int).reshape(-1, 2)
+
+    @property
+    def dim(self) -> int:
+        return self.transform.shape[1]
+
+    def evaluate(self, u: np.ndarray):
+        """``(log lam, outputs, d log lam/du, d outputs/du)``, cached for the last ``u``."""
+        key = u.tobytes()
+        if key != self._cache_key:
+            lam, tip, D = _modal_log_derivatives(self.transform @ u)
+            state = np.concatenate([np.log(lam), np.log(tip)])
+            dstate = D @ self.transform
+            outputs = self.out_matrix @ state + self.out_offset
+            self._cached = (state[: self.n], outputs, dstate[: self.n], self.out_matrix @ dstate)
+            self._cache_key = key
+        return self._cached
+
+    # -- residuals ------------------------------------------------------------
+    def target_residual(self, u):
+        _, y, _, dy = self.evaluate(u)
+        return y[self.eq_idx] - self.log_target, dy[self.eq_idx]
+
+    def search_residual(self, u):
+        """Target residual plus a hinge that pushes capped outputs below their cap."""
+        r, J = self.target_residual(u)
+        if self.cap_idx.size:
+            _, y, _, dy = self.evaluate(u)
+            excess = y[self.cap_idx] - (self.log_cap - 0.05)
+            active = excess > 0
+            r = np.concatenate([r, np.where(active, excess, 0.0)])
+            J = np.vstack([J, dy[self.cap_idx] * active[:, None]])
+        return r, J
+
+    # -- admissibility bands for the frequency ratios -----------------------------
+    def resonance_bands(self, u) -> np.ndarray:
+        """Resonance-free band ``[lo, hi]`` (log ratio) holding, or nearest to, each pair."""
+        loglam = self.evaluate(u)[0]
+        tol = self.resonance_tol
+        bands = np.empty((len(self._pairs), 2))
+        for row, (i, j) in enumerate(self._pairs):
+            ratio = math.exp(0.5 * (loglam[j] - loglam[i]))
+            # Odd integer just below: the nearest resonance-free band is the one above
+            # it, even when the ratio sits inside the exclusion zone of either end.
+            odd = 2 * math.floor((ratio - 1) / 2) + 1
+            bands[row] = (math.log(odd * (1 + tol)), math.log((odd + 2) * (1 - tol)))
+        return bands
+
+    def log_ratios(self, u):
+        loglam, _, dloglam, _ = self.evaluate(u)
+        i, j = self._pairs.T
+        return 0.5 * (loglam[j] - loglam[i]), 0.5 * (dloglam[j] - dloglam[i])
+
+
+def _newton_refine(problem: _Problem, u: np.ndarray, max_iter: int = 20) -> np.ndarray:
+    """Minimum-norm Gauss-Newton on the targets alone: ``u <- u - pinv(J) r``."""
+    for _ in range(max_iter):
+        r, J = problem.target_residual(u)
+        if np.max(np.abs(r), initial=0.0) < 1e-14:
+            break
+        u = u - np.linalg.lstsq(J, r, rcond=None)[0]
+    return u
+
+
+def _search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
+    """Bounded least squares from ``u0``; a point of the solution manifold or None."""
+    lo = np.full(problem.dim, -np.inf)
+    hi = np.full(problem.dim, np.inf)
+    lo[problem.ratio_idx] = -problem.log_ratio_bound
+    hi[problem.ratio_idx] = problem.log_ratio_bound
+    u0 = np.clip(u0, lo + 1e-9, hi - 1e-9)
+    try:
+        with warnings.catch_warnings():
+            # A wild trial step (the overall stiffness of q~ designs is unbounded) may
+            # overflow; such a start simply fails.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = scipy.optimize.least_squares(
+                lambda u: problem.search_residual(u)[0], u0,
+                jac=lambda u: problem.search_residual(u)[1], bounds=(lo, hi), method="trf",
+                xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not np.all(np.isfinite(res.x)) or np.max(np.abs(res.fun), initial=0.0) > 1e-6:
+        return None
+    return res.x
+
+
+def _polish(problem: _Problem, u: np.ndarray) -> np.ndarray:
+    """Least skewed point of the manifold near ``u`` (SLSQP), staying resonance-free."""
+    ridx = problem.ratio_idx
+    bands = problem.resonance_bands(u)
+    margin = _LOG_MARGIN
+    cons = [{"type": "eq",
+             "fun": lambda v: problem.target_residual(v)[0],
+             "jac": lambda v: problem.target_residual(v)[1]}]
+    if len(bands):
+        cons.append({"type": "ineq",
+                     "fun": lambda v: np.concatenate([problem.log_ratios(v)[0] - bands[:, 0],
+                                                      bands[:, 1] - problem.log_ratios(v)[0]])
+                     - margin,
+                     "jac": lambda v: np.vstack([problem.log_ratios(v)[1],
+                                                 -problem.log_ratios(v)[1]])})
+    if np.isfinite(problem.log_omega_max):
+        cons.append({"type": "ineq",
+                     "fun": lambda v: np.atleast_1d(problem.log_omega_max - margin
+                                                    - problem.damping_row @ problem.evaluate(v)[0]
+                                                    - problem.damping_offset),
+                     "jac": lambda v: -(problem.damping_row @ problem.evaluate(v)[2])[None, :]})
+    if problem.cap_idx.size:
+        cons.append({"type": "ineq",
+                     "fun": lambda v: (problem.log_cap - margin
+                                       - problem.evaluate(v)[1][problem.cap_idx]),
+                     "jac": lambda v: -problem.evaluate(v)[3][problem.cap_idx]})
+    bounds = [(-np.inf, np.inf)] * problem.dim
+    for i in ridx:
+        bounds[i] = (-problem.log_ratio_bound + margin, problem.log_ratio_bound - margin)
+
+    def skew(v):
+        return 0.5 * float(v[ridx] @ v[ridx])
+
+    def skew_grad(v):
+        g = np.zeros_like(v)
+        g[ridx] = v[ridx]
+        return g
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # SLSQP may probe extreme points; we check the result
+        res = scipy.optimize.minimize(skew, u, jac=skew_grad, method="SLSQP",
+                                      constraints=cons, bounds=bounds,
+                                      options={"maxiter": 100, "ftol": 1e-10})
+    return res.x if np.all(np.isfinite(res.x)) else u
+
+
+@dataclass
+class _Candidate:
+    skew: float
+    chain: Chain | None
+    reason: str | None
+
+
+def _finish(problem: _Problem, u: np.ndarray, build, check_outputs) -> _Candidate:
+    """Refine ``u``, build the chain and check every admissibility rule on it."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            u = _newton_refine(problem, u)
+    except (ValueError, np.linalg.LinAlgError):
+        u = np.full_like(u, np.nan)
+    ratios = u[problem.ratio_idx]
+    skew = float(np.linalg.norm(ratios))
+    if not np.all(np.isfinite(u)):
+        return _Candidate(np.inf, None, "search diverged")
+    if np.max(np.abs(ratios), initial=0.0) > problem.log_ratio_bound + 1e-9:
+        return _Candidate(skew, None, "mass/stiffness ratios out of bounds")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", AveragingValidityWarning)
+            chain = build(u)
+    except AveragingValidityWarning:
+        return _Candidate(skew, None, "a mode is not lightly damped")
+    except ValueError:
+        return _Candidate(skew, None, "repeated natural frequencies")
+    if chain.frequency_ratio_resonances(problem.resonance_tol):
+        return _Candidate(skew, None, "internal resonance")
+    reason = check_outputs(chain)
+    return _Candidate(skew, chain if reason is None else None, reason)
+
+
+def _starts(problem: _Problem, n_starts: int, seed: int):
+    """Deterministic start points: the uniform chain, then random log ratios of growing spread."""
+    rng = np.random.default_rng(seed)
+    yield np.zeros(problem.dim)
+    spreads = (0.15, 0.3, 0.5)
+    for s in range(n_starts - 1):
+        u = np.zeros(problem.dim)
+        u[problem.ratio_idx] = rng.uniform(-1, 1, problem.ratio_idx.size) \
+            * spreads[s % len(spreads)] * problem.log_ratio_bound
+        yield u
+
+
+def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=None):
+    """Multi-start search + polish; the least skewed admissible chain, or the failure reasons."""
+    candidates: list[_Candidate] = []
+    seen: list[np.ndarray] = []
+    for u0 in _starts(problem, n_starts, seed):
+        if prepare is not None:
+            u0 = prepare(u0)
+        found = _search(problem, u0)
+        if found is None:
+            candidates.append(_Candidate(np.inf, None, "no start reached the targets in bounds"))
+            continue
+        u = _polish(problem, found)
+        if any(np.max(np.abs(u - v)) < 1e-6 for v in seen):
+            continue
+        seen.append(u)
+        candidate = _finish(problem, u, build, check_outputs)
+        if candidate.chain is None:
+            # SLSQP can stop at an infeasible point; the unpolished one may still do.
+            candidate = _finish(problem, found, build, check_outputs)
+        candidates.append(candidate)
+    good = [c for c in candidates if c.chain is not None]
+    if good:
+        return min(good, key=lambda c: c.skew).chain, candidates
+    return None, candidates
+
+
+def _failure_summary(candidates: list[_Candidate]) -> str:
+    reasons: dict[str, int] = {}
+    for c in candidates:
+        reasons[c.reason] = reasons.get(c.reason, 0) + 1
+    return ", ".join(f"{why} ({count}x)" for why, count in reasons.items())
+
+
+# ----------------------------------------------------------------------------
+# argument checks
+# ----------------------------------------------------------------------------
+def _check_options(ratio_bound, resonance_tol, n_starts, seed):
+    ratio_bound = as_positive_scalar(ratio_bound, "ratio_bound")
+    if ratio_bound <= 1:
+        raise ValueError(f"`ratio_bound` must exceed 1, got {ratio_bound!r}")
+    try:
+        tol = float(resonance_tol)
+    except (TypeError, ValueError):
+        raise ValueError(f"`resonance_tol` must be a number, got {resonance_tol!r}") from None
+    if not 0 <= tol < 0.5:
+        raise ValueError(f"`resonance_tol` must lie in [0, 0.5), got {resonance_tol!r}")
+    if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
+        raise ValueError(f"`n_starts` must be a positive integer, got {n_starts!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"`seed` must be an integer, got {seed!r}")
+    return math.log(ratio_bound), tol, int(n_starts), int(seed)
+
+
+def _as_targets_with_free(value, name: str) -> np.ndarray:
+    """1-D float array of targets where NaN (or None) marks a free entry; the prescribed
+    entries must be positive and finite, and at least one must be prescribed."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.ndim != 1:
+        return as_positive_vector(value, name)        # raises, in the shared wording
+    free = np.isnan(arr)
+    if arr.size and free.all():
+        raise ValueError(f"`{name}` must prescribe at least one value, got {_format(arr)}")
+    as_positive_vector(arr[~free], name)
+    return arr
+
+
+def _format(arr: np.ndarray) -> str:
+    return "[" + ", ".join("None" if np.isnan(x) else f"{x:g}" for x in arr) + "]"
+
+
+# ----------------------------------------------------------------------------
+# public API
+# ----------------------------------------------------------------------------
+#: Largest modal damping ratio the automatic mass scaling aims at: just inside the
+#: light-damping limit of :class:`Chain`, so that no warning is issued.
+AUTO_DAMPING_RATIO = 0.999 * LIGHT_DAMPING_LIMIT
+
+
+def _light_damping_mass_scale(masses: np.ndarray, stiffnesses: np.ndarray, beta: float) -> float:
+    """Smallest factor >= 1 on all masses that leaves every ``beta*omega_i/2`` in range.
+
+    Scaling all masses by ``s`` divides every frequency by ``sqrt(s)`` and leaves both
+    ``q`` and ``q~`` unchanged, so this costs nothing in the targets.
+    """
+    w2_max = scipy.linalg.eigh(stiffness_matrix(stiffnesses), np.diag(masses),
+                               eigvals_only=True)[-1]
+    return max(1.0, beta**2 * w2_max / (4 * AUTO_DAMPING_RATIO**2))
+
+
+def _no_admissible_chain(argument, targets, n, ratio_bound, tol, extra, candidates):
+    return DesignError(
+        f"`{argument}` = {_format(targets)} is not reachable: no {n}-mass chain was found with "
+        f"every m_i/m_1 and k_i/k_1 in [{1 / ratio_bound:g}, {ratio_bound:g}], frequency "
+        f"ratios at least {tol:g} (relative) from odd integers and damping ratios "
+        f"beta*omega_i/2 <= {LIGHT_DAMPING_LIMIT}{extra}; attempts: {_failure_summary(candidates)}"
+    )
+
+
+def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
+                 ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=DEFAULT_RESONANCE_TOL,
+                 n_starts=12, seed=0) -> Chain:
+    """Least skewed admissible chain whose sign-forcing ratios ``q`` equal the targets.
+
+    ``q_j = (Phi_{n,j+1} omega_1 / (Phi_{n1} omega_{j+1}))**2`` (the ``q`` after eq. 5,
+    ``q_1, q_2`` of Table 1; :attr:`Chain.q`) decide which single-mode limit cycles
+    are stable (eqs. 6-8, Table 1).  They are unchanged when all masses or all
+    stiffnesses are scaled, so the shape of the chain is designed with
+    ``m_1 = k_1 = 1`` and then scaled.
+
+    Parameters
+    ----------
+    q : sequence of float
+        Targets ``q_1 .. q_{n-1}``, positive; the chain gets ``n = len(q) + 1`` masses.
+    beta : float
+        Damping coefficient of the returned chain (``C = beta*K``); it does not affect
+        ``q`` but every mode must stay lightly damped, ``beta*omega_i/2 <= 0.1``.
+    mass_scale : float, optional
+        ``m_1`` of the returned chain (all masses scale with it).  By default
+        ``m_1 = 1``, or larger if needed to keep every mode lightly damped.
+    stiffness_scale : float, optional
+        ``k_1`` of the returned chain (all stiffnesses scale with it).
+    omega1 : float, optional
+        Fundamental frequency of the returned chain; when given, the stiffnesses are
+        scaled to reach it and ``stiffness_scale`` must be left at its default.
+    ratio_bound : float, optional
+        Every ``m_i/m_1`` and ``k_i/k_1`` must lie in ``[1/ratio_bound, ratio_bound]``.
+    resonance_tol : float, optional
+        No ``omega_j/omega_i`` may lie within this relative distance of an odd integer
+        (including 1, i.e. nearly repeated frequencies).
+    n_starts : int, optional
+        Number of deterministic starts of the search (the first is the uniform chain).
+    seed : int, optional
+        Seed of the start points; the result is a deterministic function of the inputs.
+
+    Returns
+    -------
+    Chain
+        ``chain.q`` equals ``q`` to ``1e-10`` relative; among the admissible chains
+        found it has the smallest norm of the log ratios ``log(m_i/m_1)``,
+        ``log(k_i/k_1)``.
+
+    Raises
+    ------
+    DesignError
+        (a ``ValueError``) if no admissible chain realising ``q`` was found.
+    ValueError
+        For non-positive, non-finite or wrongly shaped ``q`` and bad options.
+
+    See Also
+    --------
+    design_for_q_tilde : the Heaviside-forcing counterpart.
+    Chain.from_q : the same function as a constructor.
+
+    Examples
+    --------
+    The 2-DOF chain of Fig. 2(b), where both single-mode limit cycles are stable:
+
+    >>> import saf_core as saf
+    >>> ch = saf.design_for_q([0.75], beta=0.02)
+    >>> ch.n, bool(abs(ch.q[0] / 0.75 - 1) < 1e-10)
+    (2, True)
+    >>> ch.frequency_ratio_resonances(0.02)
+    []
+
+    A 3-DOF point of Fig. 6 with the fundamental frequency set to 1:
+
+    >>> ch = saf.Chain.from_q([1.067, 0.422], beta=0.02, omega1=1.0)
+    >>> ch.q.round(10).tolist(), round(float(ch.omega[0]), 12)
+    ([1.067, 0.422], 1.0)
+    """
+    targets = as_positive_vector(q, "q")
+    beta = as_positive_scalar(beta, "beta")
+    if mass_scale is not None:
+        mass_scale = as_positive_scalar(mass_scale, "mass_scale")
+    stiffness_scale = as_positive_scalar(stiffness_scale, "stiffness_scale")
+    if omega1 is not None:
+        omega1 = as_positive_scalar(omega1, "omega1")
+        if stiffness_scale != 1.0:
+            raise ValueError("`omega1` and `stiffness_scale` cannot both be set: "
+                             "the stiffness scale fixes the fundamental frequency")
+    log_bound, tol, n_starts, seed = _check_options(ratio_bound, resonance_tol, n_starts, seed)
+
+    n = targets.size + 1
+    # u = [log m_2..m_n, log k_2..k_n]; m_1 = k_1 = 1 while designing.
+    transform = np.zeros((2 * n, 2 * n - 2))
+    transform[1:n, : n - 1] = np.eye(n - 1)
+    transform[n + 1:, n - 1:] = np.eye(n - 1)
+    # log q_j = log lam_1 - log lam_{j+1} + 2 log tip_{j+1} - 2 log tip_1
+    out = np.zeros((n - 1, 2 * n))
+    out[:, 0] = 1.0
+    out[:, 1:n] -= np.eye(n - 1)
+    out[:, n] = -2.0
+    out[:, n + 1:] += 2 * np.eye(n - 1)
+    # log omega_n of the final chain, which light damping bounds -- unless the masses
+    # are scaled afterwards, which can always lower the frequencies enough.
+    damping_row = np.zeros(n)
+    damping_row[-1] = 0.5
+    log_omega_max = math.log(2 * LIGHT_DAMPING_LIMIT / beta)
+    if omega1 is not None:
+        damping_row[0] = -0.5
+        damping_offset = math.log(omega1)
+    elif mass_scale is not None:
+        damping_offset = 0.5 * math.log(stiffness_scale / mass_scale)
+    else:
+        damping_offset, log_omega_max = 0.0, math.inf
+    problem = _Problem(
+        n=n, transform=transform, out_matrix=out, out_offset=np.zeros(n - 1),
+        eq_idx=np.arange(n - 1), log_target=np.log(targets),
+        cap_idx=np.zeros(0, int), log_cap=0.0,
+        ratio_idx=np.arange(2 * n - 2), log_ratio_bound=log_bound, resonance_tol=tol,
+        damping_row=damping_row, damping_offset=damping_offset, log_omega_max=log_omega_max,
+    )
+
+    def build(u):
+        log_p = transform @ u
+        masses = np.exp(log_p[:n])
+        stiffnesses = np.exp(log_p[n:])
+        if omega1 is not None:
+            masses *= 1.0 if mass_scale is None else mass_scale
+            w2_first = scipy.linalg.eigh(stiffness_matrix(stiffnesses), np.diag(masses),
+                                         eigvals_only=True)[0]
+            stiffnesses *= omega1**2 / w2_first
+        else:
+            stiffnesses *= stiffness_scale
+            masses *= (_light_damping_mass_scale(masses, stiffnesses, beta)
+                       if mass_scale is None else mass_scale)
+        return Chain(masses=masses, stiffnesses=stiffnesses, beta=beta)
+
+    def check(chain):
+        if np.max(np.abs(chain.q / targets - 1)) > TARGET_RTOL:
+            return "targets not met to 1e-10"
+        return None
+
+    chain, candidates = _solve(problem, build, check, n_starts=n_starts, seed=seed)
+    if chain is None:
+        extra = f" at beta={beta:g}"
+        if math.isfinite(log_omega_max):
+            extra += (" (a smaller `omega1` or `stiffness_scale`, or a larger `mass_scale`, "
+                      "lowers the frequencies)")
+        raise _no_admissible_chain("q", targets, n, ratio_bound, tol, extra, candidates)
+    return chain
+
+
+def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
+                       ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=DEFAULT_RESONANCE_TOL,
+                       n_starts=12, seed=0) -> Chain:
+    """Least skewed admissible chain whose Heaviside ratios ``q~`` equal the targets.
+
+    ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3; :meth:`Chain.q_tilde`)
+    compares the energy fed into mode ``i`` with its damping: the trivial solution of
+    mode ``i`` is unstable for ``q~_i > 1`` and a single-mode limit cycle exists for
+    ``1 < q~_i < 2`` (eq. 18, Tables 3-4).  ``q~`` is unchanged when all masses are
+    scaled but falls as ``1/k`` when all stiffnesses are, so only ``m_1`` is fixed.
+
+    Parameters
+    ----------
+    q_tilde : sequence of float or None
+        Targets ``q~_1 .. q~_n``; the chain gets ``n = len(q_tilde)`` masses.  An entry
+        ``None`` (or NaN) is left free, subject only to ``q~_i <= free_max`` -- the way
+        to ask for "``q~_1, q~_3 < 1``" as in Fig. 8.
+    eps : float
+        Heaviside forcing strength of :class:`~saf_core.forcing.HeavisideForcing`.
+    beta : float
+        Damping coefficient of the returned chain (``C = beta*K``).
+    mass_scale : float, optional
+        ``m_1`` of the returned chain.  It leaves ``q~`` unchanged but divides every
+        frequency by ``sqrt(mass_scale)``.  By default ``m_1 = 1``, or larger if needed
+        to keep every mode lightly damped (``beta*omega_i/2 <= 0.1``); a given value is
+        kept, and light damping then becomes a constraint on the design.
+    free_max : float, optional
+        Upper bound of the free entries, default 0.9 (a margin below 1).
+    ratio_bound, resonance_tol, n_starts, seed
+        As in :func:`design_for_q`.
+
+    Returns
+    -------
+    Chain
+        ``chain.q_tilde(eps)`` equals every prescribed entry to ``1e-10`` relative
+        and is at most ``free_max`` at the free ones.
+
+    Raises
+    ------
+    DesignError
+        (a ``ValueError``) if no admissible chain realising ``q_tilde`` was found.
+    ValueError
+        For non-positive, non-finite or wrongly shaped ``q_tilde`` and bad options.
+
+    See Also
+    --------
+    design_for_q : the sign-forcing counterpart.
+    Chain.from_q_tilde : the same function as a constructor.
+
+    Examples
+    --------
+    The 4-DOF chain of Fig. 8(b): limit cycles possible only in modes 2 and 4.
+
+    >>> import saf_core as saf
+    >>> ch = saf.design_for_q_tilde([None, 1.55, None, 1.55], eps=0.05, beta=0.02)
+    >>> qt = ch.q_tilde(0.05)
+    >>> qt[[1, 3]].round(10).tolist(), bool(qt[0] <= 0.9 and qt[2] <= 0.9)
+    ([1.55, 1.55], True)
+    """
+    targets = _as_targets_with_free(q_tilde, "q_tilde")
+    eps = as_positive_scalar(eps, "eps")
+    beta = as_positive_scalar(beta, "beta")
+    if mass_scale is not None:
+        mass_scale = as_positive_scalar(mass_scale, "mass_scale")
+    free_max = as_positive_scalar(free_max, "free_max")
+    log_bound, tol, n_starts, seed = _check_options(ratio_bound, resonance_tol, n_starts, seed)
+
+    n = targets.size
+    given = ~np.isnan(targets)
+    # u = [log m_2..m_n, log k_1, log(k_2/k_1)..log(k_n/k_1)]; m_1 = 1 while designing.
+    dim = 2 * n - 1
+    transform = np.zeros((2 * n, dim))
+    transform[1:n, : n - 1] = np.eye(n - 1)
+    transform[n:, n - 1] = 1.0
+    transform[n + 1:, n:] = np.eye(n - 1)
+    # log q~_i = 2 log tip_i - log lam_i + log(eps/beta)
+    out = np.hstack([-np.eye(n), 2 * np.eye(n)])
+    damping_row = np.zeros(n)
+    damping_row[-1] = 0.5
+    problem = _Problem(
+        n=n, transform=transform, out_matrix=out, out_offset=np.full(n, math.log(eps / beta)),
+        eq_idx=np.flatnonzero(given), log_target=np.log(targets[given]),
+        cap_idx=np.flatnonzero(~given), log_cap=math.log(free_max),
+        ratio_idx=np.delete(np.arange(dim), n - 1), log_ratio_bound=log_bound,
+        resonance_tol=tol, damping_row=damping_row,
+        damping_offset=0.0 if mass_scale is None else -0.5 * math.log(mass_scale),
+        log_omega_max=math.inf if mass_scale is None
+        else math.log(2 * LIGHT_DAMPING_LIMIT / beta),
+    )
+
+    def prepare(u):
+        # q~ falls as 1/k: shift the overall stiffness so the prescribed entries are
+        # matched on average, a cheap start for the search.
+        u = u.copy()
+        r, _ = problem.target_residual(u)
+        u[n - 1] += float(np.mean(r))
+        return u
+
+    def build(u):
+        log_p = transform @ u
+        masses = np.exp(log_p[:n])
+        stiffnesses = np.exp(log_p[n:])
+        masses *= (_light_damping_mass_scale(masses, stiffnesses, beta)
+                   if mass_scale is None else mass_scale)
+        return Chain(masses=masses, stiffnesses=stiffnesses, beta=beta)
+
+    def check(chain):
+        achieved = chain.q_tilde(eps)
+        if np.max(np.abs(achieved[given] / targets[given] - 1)) > TARGET_RTOL:
+            return "targets not met to 1e-10"
+        if np.any(achieved[~given] > free_max):
+            return "a free entry above free_max"
+        return None
+
+    chain, candidates = _solve(problem, build, check, n_starts=n_starts, seed=seed,
+                               prepare=prepare)
+    if chain is None:
+        extra = f", free entries <= {free_max:g}, at eps={eps:g}, beta={beta:g}"
+        if mass_scale is not None:
+            extra += " (a larger `mass_scale` lowers the frequencies)"
+        raise _no_admissible_chain("q_tilde", targets, n, ratio_bound, tol, extra, candidates)
+    return chain

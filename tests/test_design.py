@@ -1,0 +1,299 @@
+"""Inverse design (saf_core.design): every returned chain is re-analysed here by an
+independent route -- matrices built in this file, scipy.linalg.eigh, own resonance
+and bound checks -- and compared with the targets."""
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import saf_core as saf
+from saf_core.design import _modal_log_derivatives
+
+BETA = 0.02
+EPS = 0.05
+RTOL = 1e-10
+RESONANCE_TOL = 0.02
+RATIO_BOUND = 1e3
+
+# Parameter points of the paper: Fig. 2 (2-DOF), Figs. 6 and 9 (3-DOF), Fig. 8 (4-DOF).
+FIG2_Q = [0.39, 0.75, 3.4]
+FIG6_9_Q = [(0.1, 0.1), (1.067, 0.422), (1.14, 1.19), (1.14, 1.191),
+            (2.678, 0.744), (0.1, 1.389), (0.422, 3.0), (1.711, 3.0)]
+FIG8_Q_TILDE = [(1.66, 1.23), (1.55, 1.55), (1.23, 1.77)]
+
+
+# -- independent re-analysis ---------------------------------------------------------
+def modal_data(masses, stiffnesses):
+    """Natural frequencies and |tip entries| of mass-normalised modes, built from scratch."""
+    m = np.asarray(masses, float)
+    k = np.asarray(stiffnesses, float)
+    k_next = np.append(k[1:], 0.0)
+    K = np.diag(k + k_next) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
+    lam, phi = scipy.linalg.eigh(K, np.diag(m))
+    return np.sqrt(lam), np.abs(phi[-1])
+
+
+def q_of(ch):
+    w, tip = modal_data(ch.masses, ch.stiffnesses)
+    r = (tip / w) ** 2
+    return r[1:] / r[0]
+
+
+def q_tilde_of(ch, eps, *, masses=None, stiffnesses=None):
+    w, tip = modal_data(ch.masses if masses is None else masses,
+                        ch.stiffnesses if stiffnesses is None else stiffnesses)
+    return (tip / w) ** 2 * eps / ch.beta
+
+
+def distance_to_odd(ratio):
+    """Relative distance of a frequency ratio >= 1 to the nearest odd integer."""
+    odd = np.arange(1, 2 * math.ceil(ratio) + 3, 2)
+    return float(np.min(np.abs(ratio / odd - 1)))
+
+
+def assert_admissible(ch, *, beta=BETA, bound=RATIO_BOUND, tol=RESONANCE_TOL):
+    w, _ = modal_data(ch.masses, ch.stiffnesses)
+    for name, values in (("mass", ch.masses), ("stiffness", ch.stiffnesses)):
+        ratios = values / values[0]
+        assert np.all(ratios >= 1 / bound) and np.all(ratios <= bound), (name, ratios)
+    for i in range(w.size):
+        for j in range(i + 1, w.size):
+            assert distance_to_odd(w[j] / w[i]) >= tol, (i + 1, j + 1, w[j] / w[i])
+    assert np.all(beta * w / 2 <= 0.1), beta * w / 2
+
+
+def designed(fn, *args, **kwargs):
+    """Call a design function with every warning promoted to an error."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return fn(*args, **kwargs)
+
+
+@functools.cache
+def q_design(q):
+    return designed(saf.design_for_q, list(q), beta=BETA)
+
+
+@functools.cache
+def fig8_design(q2, q4):
+    return designed(saf.design_for_q_tilde, [None, q2, None, q4], eps=EPS, beta=BETA)
+
+
+def log_skew(ch):
+    return float(np.linalg.norm(np.log(np.concatenate([ch.masses[1:] / ch.masses[0],
+                                                       ch.stiffnesses[1:] / ch.stiffnesses[0]]))))
+
+
+# -- the paper's parameter points ---------------------------------------------------------
+@pytest.mark.parametrize("q", [(q,) for q in FIG2_Q] + FIG6_9_Q)
+def test_paper_q_points_are_reached(q):
+    ch = q_design(q)
+    assert ch.n == len(q) + 1
+    np.testing.assert_allclose(q_of(ch), q, rtol=RTOL, atol=0)
+    assert_admissible(ch)
+    assert ch.beta == BETA and ch.masses[0] == 1.0 and ch.stiffnesses[0] == 1.0
+
+
+@pytest.mark.parametrize("q2, q4", FIG8_Q_TILDE)
+def test_paper_q_tilde_points_are_reached(q2, q4):
+    ch = fig8_design(q2, q4)
+    qt = q_tilde_of(ch, EPS)
+    assert ch.n == 4
+    np.testing.assert_allclose(qt[[1, 3]], [q2, q4], rtol=RTOL, atol=0)
+    # Modes 1 and 3 must not self-excite (trivial solution stable in them, Table 3).
+    assert qt[0] <= saf.design.DEFAULT_FREE_MAX and qt[2] <= saf.design.DEFAULT_FREE_MAX
+    assert_admissible(ch)
+
+
+def test_constructors_delegate_to_the_design_functions():
+    ch = saf.Chain.from_q([0.75], beta=BETA)
+    np.testing.assert_array_equal(ch.masses, q_design((0.75,)).masses)
+    ch = saf.Chain.from_q_tilde([None, 1.55, None, 1.55], eps=EPS, beta=BETA)
+    np.testing.assert_array_equal(ch.stiffnesses, fig8_design(1.55, 1.55).stiffnesses)
+
+
+# -- least skew: compare with a brute-force scan of the 2-DOF solution curve -------------------
+@pytest.mark.parametrize("target", FIG2_Q)
+def test_two_dof_design_is_the_least_skewed_admissible_chain(target):
+    """For n = 2 (m1 = k1 = 1) the solutions form a curve in (log m2, log k2); scan it."""
+    log_m = np.linspace(-np.log(RATIO_BOUND), np.log(RATIO_BOUND), 801)
+    log_k = np.linspace(-np.log(RATIO_BOUND), np.log(RATIO_BOUND), 801)
+    LM, LK = np.meshgrid(log_m, log_k, indexing="ij")
+    m2, k2 = np.exp(LM), np.exp(LK)
+    # Symmetric form M^-1/2 K M^-1/2 of the 2x2 pencil, batched.
+    A = np.empty(LM.shape + (2, 2))
+    A[..., 0, 0] = 1 + k2
+    A[..., 0, 1] = A[..., 1, 0] = -k2 / np.sqrt(m2)
+    A[..., 1, 1] = k2 / m2
+    lam, psi = np.linalg.eigh(A)
+    tip2 = psi[..., 1, :] ** 2 / m2[..., None]
+    g = np.log(tip2[..., 1] * lam[..., 0] / (tip2[..., 0] * lam[..., 1]) / target)
+    ratio = np.sqrt(lam[..., 1] / lam[..., 0])
+    # Solution points by linear interpolation of sign changes along log k2.
+    cross = np.sign(g[:, 1:]) != np.sign(g[:, :-1])
+    i, j = np.nonzero(cross)
+    t = g[i, j] / (g[i, j] - g[i, j + 1])
+    pts_k = log_k[j] + t * (log_k[j + 1] - log_k[j])
+    pts_m = log_m[i]
+    pts_ratio = ratio[i, j] + t * (ratio[i, j + 1] - ratio[i, j])
+    ok = np.array([distance_to_odd(r) >= RESONANCE_TOL + 1e-3 for r in pts_ratio])
+    best = np.min(np.hypot(pts_m[ok], pts_k[ok]))
+    skew = log_skew(q_design((target,)))
+    # Grid resolution in log parameters is 0.017; the design must be at least as good.
+    assert skew <= best + 1e-3
+    assert skew >= best - 0.01        # and the scan finds nothing clearly better
+
+
+# -- properties on random targets ----------------------------------------------------------
+log_uniform = lambda lo, hi: st.floats(math.log(lo), math.log(hi)).map(math.exp)  # noqa: E731
+
+
+@settings(max_examples=8, deadline=None)
+@given(q=st.one_of(st.lists(log_uniform(0.05, 5.0), min_size=1, max_size=1),
+                   st.lists(log_uniform(0.1, 3.0), min_size=2, max_size=2)))
+def test_random_q_targets_are_matched(q):
+    ch = designed(saf.design_for_q, q, beta=BETA)
+    np.testing.assert_allclose(q_of(ch), q, rtol=RTOL, atol=0)
+    assert_admissible(ch)
+
+
+@settings(max_examples=8, deadline=None)
+@given(q_tilde=st.lists(st.floats(0.2, 1.9), min_size=1, max_size=4),
+       scale=log_uniform(0.1, 10.0))
+def test_random_q_tilde_targets_are_matched_and_mass_scale_is_free(q_tilde, scale):
+    ch = designed(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
+    np.testing.assert_allclose(q_tilde_of(ch, EPS), q_tilde, rtol=RTOL, atol=0)
+    assert_admissible(ch)
+    # q~ is invariant under scaling all masses (not stiffnesses: q~ ~ 1/k).
+    np.testing.assert_allclose(q_tilde_of(ch, EPS, masses=scale * ch.masses), q_tilde, rtol=1e-9)
+    np.testing.assert_allclose(q_tilde_of(ch, EPS, stiffnesses=scale * ch.stiffnesses),
+                               np.asarray(q_tilde) / scale, rtol=1e-9)
+
+
+@pytest.mark.parametrize("q", [(0.75,), (1.067, 0.422)])
+def test_scale_options_keep_the_shape_and_the_targets(q):
+    base = q_design(q)
+    scaled = designed(saf.design_for_q, q, beta=BETA, mass_scale=3.0, stiffness_scale=0.5)
+    np.testing.assert_allclose(scaled.masses, 3.0 * base.masses, rtol=1e-8)
+    np.testing.assert_allclose(scaled.stiffnesses, 0.5 * base.stiffnesses, rtol=1e-8)
+    np.testing.assert_allclose(q_of(scaled), q, rtol=RTOL)
+    tuned = designed(saf.design_for_q, q, beta=BETA, omega1=2.5)
+    w, _ = modal_data(tuned.masses, tuned.stiffnesses)
+    assert w[0] == pytest.approx(2.5, rel=1e-12)
+    np.testing.assert_allclose(q_of(tuned), q, rtol=RTOL)
+    np.testing.assert_allclose(tuned.stiffnesses / tuned.stiffnesses[0],
+                               base.stiffnesses / base.stiffnesses[0], rtol=1e-8)
+
+
+def test_design_is_deterministic():
+    a = saf.design_for_q([1.14, 1.19], beta=BETA)
+    np.testing.assert_array_equal(a.masses, q_design((1.14, 1.19)).masses)
+    np.testing.assert_array_equal(a.stiffnesses, q_design((1.14, 1.19)).stiffnesses)
+
+
+def test_free_entries_respect_free_max():
+    ch = designed(saf.design_for_q_tilde, [None, 1.55, None, 1.55], eps=EPS, beta=BETA,
+                  free_max=0.5)
+    qt = q_tilde_of(ch, EPS)
+    np.testing.assert_allclose(qt[[1, 3]], 1.55, rtol=RTOL)
+    assert qt[0] <= 0.5 and qt[2] <= 0.5
+
+
+def test_heavy_damping_is_avoided_by_scaling_the_masses():
+    """At beta = 0.2 and m1 = 1 no chain has both modes lightly damped; scaling the masses
+    (which leaves q~ alone) is the default remedy, a fixed `mass_scale` is honoured."""
+    ch = designed(saf.design_for_q_tilde, [1.5, 1.5], eps=EPS, beta=0.2)
+    np.testing.assert_allclose(q_tilde_of(ch, EPS), [1.5, 1.5], rtol=RTOL)
+    assert_admissible(ch, beta=0.2)
+    assert ch.masses[0] > 1
+    with pytest.raises(saf.DesignError, match=r"`q_tilde` = \[1\.5, 1\.5\] is not reachable"):
+        saf.design_for_q_tilde([1.5, 1.5], eps=EPS, beta=0.2, mass_scale=1.0)
+
+
+def test_tighter_ratio_bound_is_honoured():
+    ch = designed(saf.design_for_q, [0.75], beta=BETA, ratio_bound=8.0)
+    np.testing.assert_allclose(q_of(ch), [0.75], rtol=RTOL)
+    assert_admissible(ch, bound=8.0)
+
+
+def test_eigen_derivatives_match_finite_differences():
+    rng = np.random.default_rng(3)
+    p = rng.normal(scale=0.7, size=8)
+    _, _, D = _modal_log_derivatives(p)
+
+    def state(x):
+        w, tip = modal_data(np.exp(x[:4]), np.exp(x[4:]))
+        return np.concatenate([2 * np.log(w), np.log(tip)])
+
+    h = 1e-6
+    fd = np.column_stack([(state(p + h * e) - state(p - h * e)) / (2 * h) for e in np.eye(8)])
+    np.testing.assert_allclose(D, fd, atol=1e-7)
+
+
+# -- bad input and unreachable targets -------------------------------------------------------
+@pytest.mark.parametrize("q, message", [
+    ([], r"`q` must be a non-empty 1-D"),
+    ([[0.5, 0.5]], r"`q` must be a non-empty 1-D"),
+    ([0.5, -1.0], r"`q` must be positive and finite"),
+    ([0.0], r"`q` must be positive and finite"),
+    ([np.nan], r"`q` must be positive and finite"),
+    ([np.inf], r"`q` must be positive and finite"),
+    ([None], r"`q` must be positive and finite"),
+    (["a"], r"`q` must be a sequence of numbers"),
+])
+def test_bad_q_is_rejected(q, message):
+    with pytest.raises(ValueError, match=message):
+        saf.design_for_q(q, beta=BETA)
+
+
+@pytest.mark.parametrize("q_tilde, message", [
+    ([], r"`q_tilde` must be a non-empty 1-D"),
+    ([1.5, np.inf], r"`q_tilde` must be positive and finite"),
+    ([1.5, -0.5], r"`q_tilde` must be positive and finite"),
+    ([None, None], r"`q_tilde` must prescribe at least one value"),
+])
+def test_bad_q_tilde_is_rejected(q_tilde, message):
+    with pytest.raises(ValueError, match=message):
+        saf.design_for_q_tilde(q_tilde, eps=EPS, beta=BETA)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(beta=-1.0), r"`beta` must be positive"),
+    (dict(beta=BETA, mass_scale=0.0), r"`mass_scale` must be positive"),
+    (dict(beta=BETA, stiffness_scale=np.nan), r"`stiffness_scale` must be positive"),
+    (dict(beta=BETA, omega1=-2.0), r"`omega1` must be positive"),
+    (dict(beta=BETA, omega1=2.0, stiffness_scale=3.0), r"`omega1` and `stiffness_scale`"),
+    (dict(beta=BETA, ratio_bound=1.0), r"`ratio_bound` must exceed 1"),
+    (dict(beta=BETA, resonance_tol=0.5), r"`resonance_tol` must lie in"),
+    (dict(beta=BETA, n_starts=0), r"`n_starts` must be a positive integer"),
+    (dict(beta=BETA, seed=1.5), r"`seed` must be an integer"),
+])
+def test_bad_options_are_rejected(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        saf.design_for_q([0.75], **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(eps=0.0, beta=BETA), r"`eps` must be positive"),
+    (dict(eps=EPS, beta=np.inf), r"`beta` must be positive"),
+    (dict(eps=EPS, beta=BETA, free_max=-1), r"`free_max` must be positive"),
+])
+def test_bad_q_tilde_options_are_rejected(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        saf.design_for_q_tilde([1.5], **kwargs)
+
+
+def test_unreachable_q_raises_design_error():
+    # q grows without bound only as the chain becomes arbitrarily skewed.
+    with pytest.raises(saf.DesignError, match=r"`q` = \[10000\] is not reachable") as info:
+        saf.design_for_q([1e4], beta=BETA)
+    assert isinstance(info.value, ValueError)
+    with pytest.raises(saf.DesignError, match=r"`q` = \[3\.4\] is not reachable.*\[0\.5, 2\]"):
+        saf.design_for_q([3.4], beta=BETA, ratio_bound=2.0)
