@@ -22,6 +22,14 @@ from .critical import (
     stability_code,
     trivial_point,
 )
+from .maps import (
+    StabilityMap,
+    q_matrix_from_q,
+    stability_code_from_q,
+    stability_code_from_q_tilde,
+    stability_map_q,
+    stability_map_q_tilde,
+)
 
 __all__ = [
     "AveragingValidityWarning", "Chain", "HeavisideForcing", "SignForcing",
@@ -29,6 +37,8 @@ __all__ = [
     "CriticalPoint", "amplitude_bounds", "axial_amplitudes", "axial_eigenvalues", "axial_points",
     "axial_stability", "find_critical_points", "mixed_mode_ratio", "mixed_points",
     "out_of_plane_eigenvalue", "points_to_frame", "stability_code", "trivial_point",
+    "StabilityMap", "q_matrix_from_q", "stability_code_from_q", "stability_code_from_q_tilde",
+    "stability_map_q", "stability_map_q_tilde",
 ]
 from .design import DesignError, design_for_q, design_for_q_tilde
 

@@ -247,33 +247,23 @@ class _PiecewiseInterpolant:
 def sign_inner(d, a):
     """Averages over the phase of contribution ``a`` of ``sign(a sin(theta) + d)``.
 
-    Columns: 0 ``E[sign]``, 1 ``E[sign*sin]``, 2 ``dE[sign]/dd``, 3 ``dE[sign*sin]/dd``.
+    Columns: 0 ``E[sign]``, 1 ``E[sign*sin]``.
     """
     z = np.clip(d / a, -1.0, 1.0)
-    root = np.sqrt(np.maximum(1 - z * z, 0.0))
-    inside = np.abs(d) < a
-    inv_root = np.where(inside, 1.0 / np.where(inside, root, 1.0), 0.0)
-    out = np.empty(z.shape + (4,))
+    out = np.empty(z.shape + (2,))
     out[..., 0] = 2 / np.pi * np.arcsin(z)
-    out[..., 1] = 2 / np.pi * root
-    out[..., 2] = 2 / np.pi * inv_root / a
-    out[..., 3] = -2 / np.pi * z * inv_root / a
+    out[..., 1] = 2 / np.pi * np.sqrt(1 - z * z)
     return out
 
 
 def heaviside_inner(d, p, x0):
     """Averages over the phase of contribution ``p`` of ``H(x0 + d + p cos(theta))``.
 
-    Columns: 0 ``E[H]``, 1 ``E[H*sin^2]``, 2 ``dE[H]/dd``, 3 ``dE[H*sin^2]/dd``.
+    Columns: 0 ``E[H]``, 1 ``E[H*sin^2]`` (the latter is ``f_8/(2 pi)`` of eq. 18).
     """
     z = np.clip((x0 + d) / p, -1.0, 1.0)
-    root = np.sqrt(np.maximum(1 - z * z, 0.0))
-    inside = np.abs(x0 + d) < p
-    inv_root = np.where(inside, 1.0 / np.where(inside, root, 1.0), 0.0)
     acos_neg = np.arccos(-z)
-    out = np.empty(z.shape + (4,))
+    out = np.empty(z.shape + (2,))
     out[..., 0] = acos_neg / np.pi
-    out[..., 1] = (acos_neg + z * root) / (2 * np.pi)
-    out[..., 2] = inv_root / (np.pi * p)
-    out[..., 3] = root / (np.pi * p)
+    out[..., 1] = (acos_neg + z * np.sqrt(1 - z * z)) / (2 * np.pi)
     return out

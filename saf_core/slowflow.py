@@ -63,86 +63,39 @@ def sign_average_two_modes(a1, a2):
     return np.where(zero, 0.0, g1), np.where(zero, 0.0, g2)
 
 
-def _sign_columns(n, k, jacobian):
+def _columns(n, k, weight):
+    """Columns ``G_i`` (or ``P_i``): mode ``k``'s phase is exact, mode ``i``'s weighted by ``weight``."""
     others = [j for j in range(n) if j != k]
     pos = {j: l for l, j in enumerate(others)}
-    cols = []
-    for i in range(n):  # G_i
-        cols.append(pa.Column(1) if i == k else pa.Column(0, ((pos[i], 1, 0),)))
-    for i in range(n if jacobian else 0):  # dG_i/da_j, j != k
-        for j in others:
-            if i == k:
-                cols.append(pa.Column(3, ((pos[j], 1, 0),)))
-            else:
-                cols.append(pa.Column(2, ((pos[i], 1, 0), (pos[j], 1, 0))))
+    cols = [pa.Column(1) if i == k else pa.Column(0, ((pos[i],) + weight,)) for i in range(n)]
     return others, cols
 
 
-def sign_average(a, *, jacobian=False, nodes=pa.NODES_PER_PIECE):
-    """General-path ``G(a)`` (and ``dG/da``) for non-negative contributions ``a`` (n,).
+def sign_average(a, *, nodes=pa.NODES_PER_PIECE):
+    """General-path ``G(a)`` for non-negative contributions ``a`` (n,), any ``n``.
 
-    The largest contribution's phase is integrated in closed form; see
-    :mod:`saf_core._phase_average`.  ``dG_i/da_k`` for the largest one follows from
-    the degree-0 homogeneity of ``G`` (Euler's relation).
+    The largest contribution's phase is integrated in closed form, the others by
+    the nested quadrature of :mod:`saf_core._phase_average`.
     """
     a = np.asarray(a, dtype=float)
-    n = a.size
     if not np.any(a > 0):
-        if jacobian:
-            raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
-        return np.zeros(n)
+        return np.zeros(a.size)
     k = int(np.argmax(a))
-    others, cols = _sign_columns(n, k, jacobian)
+    others, cols = _columns(a.size, k, (1, 0))
     ak = a[k]
-    vals = pa.nested_expectation(a[others], lambda d: pa.sign_inner(d, ak), [-ak, ak], cols, nodes)
-    g = vals[:n]
-    if not jacobian:
-        return g
-    J = np.zeros((n, n))
-    J[:, others] = vals[n:].reshape(n, n - 1)
-    J[:, k] = -(J[:, others] @ a[others]) / ak
-    return g, J
+    return pa.nested_expectation(a[others], lambda d: pa.sign_inner(d, ak), [-ak, ak], cols, nodes)
 
 
-def _heaviside_columns(n, k, jacobian):
-    others = [j for j in range(n) if j != k]
-    pos = {j: l for l, j in enumerate(others)}
-    cols = []
-    for i in range(n):  # P_i
-        cols.append(pa.Column(1) if i == k else pa.Column(0, ((pos[i], 0, 2),)))
-    if not jacobian:
-        return others, cols
-    for i in range(n):  # dP_i/dd-weighted: x0 term of dP_i/dp_k
-        cols.append(pa.Column(3) if i == k else pa.Column(2, ((pos[i], 0, 2),)))
-    for i in range(n):  # dP_i/dp_j, j != k
-        for j in others:
-            if i == k:
-                cols.append(pa.Column(3, ((pos[j], 1, 0),)))
-            else:
-                cols.append(pa.Column(2, ((pos[i], 0, 2), (pos[j], 1, 0))))
-    return others, cols
-
-
-def heaviside_average(p, x0, *, jacobian=False, nodes=pa.NODES_PER_PIECE):
-    """General-path ``P(p)`` (and ``dP/dp``) for non-negative contributions ``p`` (n,)."""
+def heaviside_average(p, x0, *, nodes=pa.NODES_PER_PIECE):
+    """General-path ``P(p)`` for non-negative contributions ``p`` (n,), any ``n``."""
     p = np.asarray(p, dtype=float)
-    n = p.size
     if not np.any(p > 0):
-        level = 0.25 if x0 == 0 else 0.5 * (x0 > 0)
-        P = np.full(n, level)
-        return (P, np.zeros((n, n))) if jacobian else P
+        return np.full(p.size, 0.25 if x0 == 0 else 0.5 * (x0 > 0))
     k = int(np.argmax(p))
-    others, cols = _heaviside_columns(n, k, jacobian)
+    others, cols = _columns(p.size, k, (0, 2))
     pk = p[k]
-    vals = pa.nested_expectation(p[others], lambda d: pa.heaviside_inner(d, pk, x0),
+    return pa.nested_expectation(p[others], lambda d: pa.heaviside_inner(d, pk, x0),
                                  [-x0 - pk, -x0 + pk], cols, nodes)
-    P = vals[:n]
-    if not jacobian:
-        return P
-    J = np.zeros((n, n))
-    J[:, others] = vals[2 * n:].reshape(n, n - 1)
-    J[:, k] = -(x0 * vals[n:2 * n] + J[:, others] @ p[others]) / pk
-    return P, J
 
 
 @dataclass
@@ -238,26 +191,26 @@ class SlowFlow:
         return self.decay * A * (-1 + 2 * q_tilde * self.heaviside_fraction(A))
 
     # -- Jacobian ------------------------------------------------------------------
-    def jacobian(self, A):
-        """``d(dA/dt)/dA`` of shape ``(..., n, n)``, from the same phase averages."""
+    def jacobian(self, A, rel_step=1e-6):
+        """``d(dA/dt)/dA`` of shape ``(..., n, n)`` by central differences of :meth:`rhs`.
+
+        The right-hand side is accurate to ~1e-11 of the forcing term, so the
+        difference quotient is good to ~1e-7 relative; the averaged flow is smooth
+        (odd in each ``A_i``) everywhere except at the origin under sign forcing,
+        where a ``ValueError`` is raised.
+        """
         A = as_amplitudes(A, self.n)
         flat = A.reshape(-1, self.n)
-        rows = [self._jacobian_one(row) for row in flat]
+        if isinstance(self.forcing, SignForcing) and np.any(np.all(flat == 0, axis=1)):
+            raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
+        rows = []
+        for row in flat:
+            h = rel_step * np.maximum(np.abs(row).max(), 1e-300) * np.ones(self.n)
+            steps = np.eye(self.n) * h
+            plus = self.rhs(row + steps)
+            minus = self.rhs(row - steps)
+            rows.append(((plus - minus) / (2 * h[:, None])).T)
         return np.array(rows).reshape(A.shape + (self.n,))
-
-    def _jacobian_one(self, A):
-        sigma = np.where(A < 0, -1.0, 1.0)
-        if isinstance(self.forcing, SignForcing):
-            scale = self._tip * self._omega
-            g, dg = sign_average(np.abs(A * scale), jacobian=True)
-            coupling = self.forcing.eps * self._tip / self._omega
-            return (-np.diag(self.decay)
-                    + (coupling * sigma)[:, None] * dg * (sigma * scale)[None, :])
-        q_tilde = self.chain.q_tilde(self.forcing.eps)
-        P, dP = heaviside_average(np.abs(A * self._tip), self.forcing.x0, jacobian=True)
-        gain = 2 * q_tilde * self.decay
-        return (np.diag(self.decay * (-1 + 2 * q_tilde * P))
-                + (gain * A)[:, None] * dP * (sigma * self._tip)[None, :])
 
     # -- trajectories --------------------------------------------------------------
     def integrate(self, A0, t_span, t_eval=None, rtol=1e-9, atol=None):
