@@ -19,6 +19,7 @@ from .critical import (
     mixed_points,
     out_of_plane_eigenvalue,
     points_to_frame,
+    saddle_function,
     stability_code,
     trivial_point,
 )
@@ -36,7 +37,7 @@ __all__ = [
     "SlowFlow", "SlowFlowTrajectory",
     "CriticalPoint", "amplitude_bounds", "axial_amplitudes", "axial_eigenvalues", "axial_points",
     "axial_stability", "find_critical_points", "mixed_mode_ratio", "mixed_points",
-    "out_of_plane_eigenvalue", "points_to_frame", "stability_code", "trivial_point",
+    "out_of_plane_eigenvalue", "points_to_frame", "saddle_function", "stability_code", "trivial_point",
     "StabilityMap", "q_matrix_from_q", "stability_code_from_q", "stability_code_from_q_tilde",
     "stability_map_q", "stability_map_q_tilde",
 ]

@@ -288,6 +288,32 @@ def amplitude_bounds(chain: Chain, forcing) -> np.ndarray:
 # Planar mixed-mode points (sign forcing)
 # ---------------------------------------------------------------------------
 
+def saddle_function(delta, q):
+    """``F(delta)`` of eq. 5, whose positive root locates the 2-DOF mixed-mode saddle.
+
+    ``F = (delta^2/q - 1) E(delta^2) + (1 - delta^2) K(delta^2)`` for ``delta < 1`` and
+    ``F = (1 - q/delta^2) E(delta^-2) - (1 - delta^-2) K(delta^-2)`` for ``delta > 1``.
+    ``F`` jumps at ``delta = 1`` (from ``1/q - 1`` to ``1 - q``); NaN is returned there.
+
+    Examples
+    --------
+    >>> float(saddle_function(mixed_mode_ratio(0.75), 0.75)) == 0.0 or abs(float(saddle_function(mixed_mode_ratio(0.75), 0.75))) < 1e-12
+    True
+    """
+    d = np.asarray(delta, dtype=float)
+    q = float(q)
+    if not np.isfinite(q) or q <= 0:
+        raise ValueError(f"`q` must be positive and finite, got {q!r}")
+    if np.any(~np.isfinite(d) | (d < 0)):
+        raise ValueError("`delta` must be non-negative and finite")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m_lo = np.where(d < 1, d * d, 0.0)
+        m_hi = np.where(d > 1, 1 / np.where(d > 1, d * d, 1.0), 0.0)
+        below = (m_lo / q - 1) * special.ellipe(m_lo) + (1 - m_lo) * special.ellipk(m_lo)
+        above = (1 - q * m_hi) * special.ellipe(m_hi) - (1 - m_hi) * special.ellipk(m_hi)
+    return np.where(d < 1, below, np.where(d > 1, above, np.nan))
+
+
 def mixed_mode_ratio(q: float) -> float:
     """Root ``delta`` of ``F(delta) = 0`` (eq. 5) for a pair with ratio ``q``; NaN outside (0.5, 2).
 

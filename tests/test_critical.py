@@ -208,3 +208,18 @@ def test_bad_arguments():
         saf.axial_points("chain", SIGN)
     with pytest.raises(ValueError, match="`n_starts` must be a positive integer"):
         saf.find_critical_points(saf.SlowFlow(ch, SIGN), n_starts=0)
+
+
+@pytest.mark.parametrize("q", [0.39, 0.6, 0.75, 1.3, 1.9, 3.4])
+def test_eq_5_root_is_the_mixed_mode_ratio(q):
+    delta = np.concatenate([np.linspace(0.01, 0.999, 400), np.linspace(1.001, 30, 400)])
+    F = saf.saddle_function(delta, q)
+    change = np.flatnonzero(np.diff(np.sign(F)) != 0)
+    change = change[np.abs(delta[change] - 1) > 0.01]  # ignore the jump at delta = 1
+    root = saf.mixed_mode_ratio(q)
+    if 0.5 < q < 2:
+        assert change.size == 1 and abs(saf.saddle_function(root, q)) < 1e-12
+        assert delta[change[0]] <= root <= delta[change[0] + 1]
+    else:
+        assert change.size == 0 and np.isnan(root)
+    assert np.isnan(saf.saddle_function(1.0, q))
