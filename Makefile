@@ -4,6 +4,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 FIDELITY ?= ci
+# npm's own record of an install from package-lock.json (the book's vendored JavaScript)
+NODE_STAMP := node_modules/.package-lock.json
 
 .PHONY: install test bench book lab clean
 
@@ -17,8 +19,22 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
-test: $(STAMP)
+$(NODE_STAMP): package.json package-lock.json
+	npm ci --no-audit --no-fund --loglevel=error
+
+# The book tests (tests/test_book*.py) build the book themselves, so `test` needs the
+# JavaScript that the build vendors.
+test: $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest -q
+
+# Execute every notebook with papermill (FIDELITY=ci|paper) into _build/staging and
+# build _build/html with jupyter-book -W -n --keep-going. Open _build/html/index.html.
+book: $(STAMP) $(NODE_STAMP)
+	$(PY) tools/build_book.py --fidelity $(FIDELITY)
+
+# Run the notebooks interactively.
+lab: $(STAMP)
+	$(VENV)/bin/jupyter lab --notebook-dir=book
 
 bench: $(STAMP)
 	$(PY) -m benchmarks

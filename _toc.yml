@@ -1,0 +1,17 @@
+# Table of contents of the saf-book companion (chapters are numbered).
+format: jb-book
+root: book/intro
+parts:
+  - caption: The paper, recomputed
+    numbered: true
+    chapters:
+      - file: book/01_overview
+      - file: book/03_two_dof
+      - file: book/04_three_dof
+      - file: book/06_appendices
+  - caption: Reference
+    chapters:
+      - file: book/reproduction_status
+      - file: book/execution_times
+      - file: book/api
+      - file: book/bibliography

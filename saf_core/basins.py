@@ -1,0 +1,556 @@
+"""Basins of attraction of the single-mode limit cycles, by exact simulation.
+
+The paper checks its slow-flow predictions (Figs. 6, 8(a)-(c), 9) by simulating the
+physical chain from many initial conditions -- half near the unstable origin, half
+near the sphere of radius ``2 L_1`` of eq. (11) in modal amplitude space -- and
+counting which single-mode limit cycle each one reaches.  This module does that with
+the exact simulator of :mod:`saf_core.simulate`.
+
+Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``0`` = anything
+else (mixed, quasi-periodic, decayed to rest, not settled within the time limit);
+``-1`` = diverged.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from concurrent.futures import Executor, ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _kernel
+from ._switched import build_switched_system
+from ._validation import as_positive_scalar
+from .chain import Chain
+from .forcing import HeavisideForcing, SignForcing
+from .simulate import SimulationResult, _kernel_args, default_max_switches
+
+SCHEMES = ("paper", "uniform")
+#: "Near the origin": modal amplitude radius below this fraction of 2 L_1.
+NEAR_ORIGIN = 0.05
+#: "Near the boundary": radius between this fraction of 2 L_1 and 2 L_1.
+NEAR_BOUNDARY = 0.9
+#: Harmonics of the tip force summed in the forced-response level of a passive mode.
+FORCED_HARMONICS = 25
+#: In a basin study a run counts as diverged once its state is this many times larger
+#: than the sampling radius (or its own start, if larger).
+BASIN_DIVERGENCE_FACTOR = 100.0
+
+
+# -- initial conditions ------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class InitialConditions:
+    """Initial states drawn by :func:`sample_initial_conditions`.
+
+    Attributes
+    ----------
+    x, v : ndarray (n_ics, n)
+        Physical displacements and velocities.
+    amplitudes, phases : ndarray (n_ics, n)
+        Modal amplitudes ``A_i`` and phases ``theta_i``: ``y_i = A_i cos(theta_i)``,
+        ``ydot_i = -omega_i A_i sin(theta_i)``.
+    radius : float
+        Radius ``2 L_1`` of the sampled ball in modal amplitude space.
+    scheme : str
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+    amplitudes: np.ndarray
+    phases: np.ndarray
+    radius: float
+    scheme: str
+
+    def __len__(self) -> int:
+        return self.x.shape[0]
+
+    def to_frame(self):
+        """One row per initial condition: ``A1.., theta1.., x1.., v1..``."""
+        import pandas as pd
+
+        n = self.x.shape[1]
+        cols = {}
+        for name, arr in (("A", self.amplitudes), ("theta", self.phases), ("x", self.x),
+                          ("v", self.v)):
+            cols.update({f"{name}{i + 1}": arr[:, i] for i in range(n)})
+        return pd.DataFrame(cols)
+
+
+def _as_count(value, name: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _check_forcing(forcing):
+    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
+        raise ValueError("`forcing` must be a SignForcing or HeavisideForcing, "
+                         f"got {type(forcing).__name__}")
+
+
+def default_radius(ch: Chain, forcing) -> float:
+    """Radius of the sampled ball in modal amplitude space.
+
+    Sign forcing: ``2 L_1`` with ``L_1`` from :func:`saf_core.critical.amplitude_bounds`
+    (eq. 11).  Heaviside forcing has no such bound in the paper; the ball then has
+    radius twice the largest single-mode amplitude ``A_k*`` (or ``2|x0|/min Phi_nk``
+    when no mode has a limit cycle), which contains every single-mode cycle.
+    """
+    if isinstance(forcing, SignForcing):
+        from .critical import amplitude_bounds
+
+        return 2 * float(np.asarray(amplitude_bounds(ch, forcing))[0])
+    A_star = _axial(ch, forcing)
+    if np.any(np.isfinite(A_star)):
+        return 2 * float(np.nanmax(A_star))
+    return 2 * abs(forcing.x0) / float(np.min(ch.tip)) or 1.0
+
+
+def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
+                              scheme: str = "paper", radius=None) -> InitialConditions:
+    """Random initial conditions in modal amplitude space (Section 2.3.3).
+
+    ``scheme="paper"``: the first ``n//2`` have modal amplitude vectors of length below
+    ``0.05 R`` (near the unstable origin), the rest lengths between ``0.9 R`` and ``R``
+    (near the boundary of the region of eq. 11), with ``R = 2 L_1`` from
+    :func:`saf_core.critical.amplitude_bounds`.  ``scheme="uniform"``: uniform in the
+    ball of radius ``R``.  Directions are uniform on the non-negative part of the
+    sphere, phases uniform in ``[0, 2 pi)``; the result is a deterministic function of
+    ``seed``.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
+    >>> ics = saf.sample_initial_conditions(ch, saf.SignForcing(0.02), n=4, seed=1)
+    >>> ics.x.shape, len(ics)
+    ((4, 2), 4)
+    >>> bool((ics.amplitudes[:2].sum(1) < ics.amplitudes[2:].sum(1)).all())
+    True
+    """
+    if not isinstance(ch, Chain):
+        raise ValueError(f"`chain` must be a saf_core.Chain, got {type(ch).__name__}")
+    _check_forcing(forcing)
+    n_ics = _as_count(n, "n")
+    if scheme not in SCHEMES:
+        raise ValueError(f"`scheme` must be one of {SCHEMES}, got {scheme!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"`seed` must be an integer, got {seed!r}")
+    R = default_radius(ch, forcing) if radius is None else as_positive_scalar(radius, "radius")
+    rng = np.random.default_rng(seed)
+    dim = ch.n
+    direction = np.abs(rng.standard_normal((n_ics, dim)))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    u = rng.random(n_ics)
+    if scheme == "paper":
+        near = np.arange(n_ics) < n_ics // 2
+        # uniform in volume inside each shell
+        lo = np.where(near, 0.0, NEAR_BOUNDARY * R)
+        hi = np.where(near, NEAR_ORIGIN * R, R)
+        rho = (lo**dim + u * (hi**dim - lo**dim)) ** (1 / dim)
+    else:
+        rho = R * u ** (1 / dim)
+    A = direction * rho[:, None]
+    theta = rng.uniform(0, 2 * np.pi, (n_ics, dim))
+    y = A * np.cos(theta)
+    yd = -A * ch.omega * np.sin(theta)
+    x, v = ch.from_modal(y.T, yd.T)
+    return InitialConditions(x=x.T.copy(), v=v.T.copy(), amplitudes=A, phases=theta,
+                             radius=R, scheme=scheme)
+
+
+# -- labels ---------------------------------------------------------------------------
+def _axial(ch: Chain, forcing) -> np.ndarray:
+    from .critical import axial_amplitudes
+
+    return np.asarray(axial_amplitudes(ch, forcing), dtype=float)
+
+
+def forced_levels(ch: Chain, forcing, A_star: np.ndarray) -> np.ndarray:
+    """``U[k, j]``: modal amplitude of passive mode ``j`` forced by the tip force of the
+    mode-``k`` limit cycle (as measured by :func:`modal_amplitudes`).
+
+    The tip force is periodic with frequency ``omega_k`` and amplitude ``F0`` (``eps``
+    for sign forcing, ``eps*Phi_nk*omega_k*A_k*`` for Heaviside); its harmonics are
+    bounded by those of a square wave, ``4 F0/(pi m)``.  Each harmonic drives mode
+    ``j`` through its damped receptance; ``max(1, m omega_k/omega_j)`` converts the
+    response into the measured amplitude ``sqrt(y^2 + (ydot/omega_j)^2)``.
+    """
+    w = ch.omega
+    n = ch.n
+    m = np.arange(1, FORCED_HARMONICS + 1)
+    if isinstance(forcing, SignForcing):
+        F0 = np.full(n, forcing.eps)
+        m = m[m % 2 == 1]
+    else:
+        F0 = forcing.eps * ch.tip * w * np.nan_to_num(A_star)
+    U = np.zeros((n, n))
+    for k in range(n):
+        wf = m * w[k]
+        for j in range(n):
+            if j == k:
+                continue
+            rec = np.abs(w[j] ** 2 - wf**2 + 1j * ch.beta * w[j] ** 2 * wf)
+            U[k, j] = np.sum(4 * F0[k] * ch.tip[j] / (np.pi * m) / rec * np.maximum(1, wf / w[j]))
+    return U
+
+
+def _labels_from(A, freq, A_star, U, omega, amp_rtol, freq_rtol, other_factor):
+    """Vectorised labelling of amplitude rows A (k, n) with dominant frequencies."""
+    k_ics, n = A.shape
+    labels = np.zeros(k_ics, dtype=np.int64)
+    for k in range(n):
+        if not np.isfinite(A_star[k]):
+            continue
+        ok = np.abs(A[:, k] / A_star[k] - 1) <= amp_rtol
+        for j in range(n):
+            if j != k:
+                ok &= A[:, j] <= other_factor * U[k, j]
+        with np.errstate(invalid="ignore"):
+            ok &= np.abs(freq / omega[k] - 1) <= freq_rtol
+        labels[ok] = k + 1
+    return labels
+
+
+def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
+                    freq_rtol: float = 0.01, other_factor: float = 3.0):
+    """Label end states by the single-mode limit cycle they sit on.
+
+    Label ``k`` (1-based) when mode ``k`` has a predicted single-mode limit cycle of
+    amplitude ``A_k*`` (:func:`saf_core.critical.axial_amplitudes`), its modal
+    amplitude is within ``amp_rtol`` of ``A_k*``, every other mode is no larger than
+    ``other_factor`` times its forced response to that cycle (:func:`forced_levels`)
+    and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;
+    otherwise 0.
+
+    Parameters
+    ----------
+    ch, forcing
+    x : SimulationResult or array_like (n,) or (k, n)
+        A finished trajectory (its final state, and the frequency from its switches in
+        the last quarter of the run; a diverged run is labelled -1), or displacements.
+    v : array_like, optional
+        Velocities, same shape as ``x`` (when ``x`` is an array).
+    frequency : float or array_like, optional
+        Dominant angular frequency of each state (when ``x`` is an array); NaN or
+        missing fails the frequency test.
+
+    Returns
+    -------
+    int or ndarray of int
+
+    Examples
+    --------
+    >>> import numpy as np, saf_core as saf
+    >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
+    >>> res = saf.simulate(ch, saf.SignForcing(0.01), [0.0], [0.01], (0.0, 1500.0))
+    >>> int(saf.label_attractor(ch, saf.SignForcing(0.01), res))
+    1
+    """
+    _check_forcing(forcing)
+    for name, value in (("amp_rtol", amp_rtol), ("freq_rtol", freq_rtol),
+                        ("other_factor", other_factor)):
+        as_positive_scalar(value, name)
+    A_star = _axial(ch, forcing)
+    U = forced_levels(ch, forcing, A_star)
+    if isinstance(x, SimulationResult):
+        if x.status == "diverged":
+            return -1
+        ts = x.t_switch
+        start = x.t[0] + 0.75 * (x.t_final - x.t[0])
+        tail = ts[ts >= start]
+        freq = np.pi * (tail.size - 1) / (tail[-1] - tail[0]) if tail.size >= 3 else np.nan
+        X = np.concatenate([x.x_final, x.v_final])[None]
+        from .simulate import modal_amplitudes
+
+        A = modal_amplitudes((X[:, :ch.n].T, X[:, ch.n:].T), ch).T
+        return int(_labels_from(A, np.array([freq]), A_star, U, ch.omega, amp_rtol,
+                                freq_rtol, other_factor)[0])
+    from .simulate import _as_state, modal_amplitudes
+
+    scalar = np.ndim(x) == 1
+    xs = _as_state(x, ch.n, "x", batch=True)
+    if v is None:
+        raise ValueError("`v` is required when `x` is an array")
+    vs = _as_state(v, ch.n, "v", batch=True)
+    if vs.shape != xs.shape:
+        raise ValueError(f"`v` must have the shape of `x`, {xs.shape}")
+    freq = np.full(xs.shape[0], np.nan) if frequency is None else \
+        np.broadcast_to(np.asarray(frequency, float), (xs.shape[0],))
+    A = modal_amplitudes((xs.T, vs.T), ch).T
+    labels = _labels_from(A, freq, A_star, U, ch.omega, amp_rtol, freq_rtol, other_factor)
+    return int(labels[0]) if scalar else labels
+
+
+# -- basin study ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Settings:
+    t_max: float          # in slowest decay times
+    window: float         # check interval, in slowest decay times
+    settle: bool
+    settle_checks: int
+    amp_rtol: float
+    freq_rtol: float
+    other_factor: float
+    max_switches: int | None
+    scale: float          # sampling radius: reference size for divergence
+
+
+def slowest_decay_time(ch: Chain) -> float:
+    """``max_i 2/(beta omega_i^2)``: the e-folding time of the slowest modal amplitude
+    (the linear part of eq. 2)."""
+    return float(1.0 / np.min(ch.decay_rates))
+
+
+def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
+    """Simulate one block of initial states until labelled; returns per-IC arrays."""
+    sys = build_switched_system(ch, forcing)
+    args = _kernel_args(sys)
+    A_star = _axial(ch, forcing)
+    U = forced_levels(ch, forcing, A_star)
+    n = ch.n
+    N = X0.shape[0]
+    X = np.ascontiguousarray(X0, dtype=float).copy()
+    t = np.zeros(N)
+    r = np.empty(N, dtype=np.int64)
+    surf = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        r[i], surf[i] = _kernel.choose_region(X[i], sys.A, sys.b, sys.gvec, sys.gconst)
+    status = np.zeros(N, dtype=np.int64)
+    nsw = np.zeros(N, dtype=np.int64)
+    nwin = np.zeros(N, dtype=np.int64)
+    tfirst = np.full(N, np.nan)
+    tlast = np.full(N, np.nan)
+    tau = slowest_decay_time(ch)
+    T_max = settings.t_max * tau
+    chunk = settings.window * tau
+    # Every attractor lies well inside the sampled ball: far outside it is divergence.
+    size = np.max(np.abs(X - sys.Xeq[0]), axis=1)
+    bound = BASIN_DIVERGENCE_FACTOR * np.maximum(size, settings.scale) * (1 + sys.vnorm)
+    max_sw = (default_max_switches(sys, T_max) if settings.max_switches is None
+              else settings.max_switches)
+    labels = np.zeros(N, dtype=np.int64)
+    freq = np.full(N, np.nan)
+    streak = np.zeros(N, dtype=np.int64)
+    done = np.zeros(N, dtype=bool)
+    settled = np.zeros(N, dtype=bool)
+    n_checks = max(1, math.ceil(settings.t_max / settings.window - 1e-9))
+    for c in range(1, n_checks + 1):
+        t_end = min(c * chunk, T_max)
+        idx = np.flatnonzero(~done)
+        if idx.size == 0:
+            break
+        nwin[idx] = 0
+        _kernel.advance_batch(X, t, r, surf, status, nsw, nwin, tfirst, tlast, t_end,
+                              t_end - chunk, *args, bound, int(max_sw), idx)
+        k = nwin[idx]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f = np.where(k >= 3, np.pi * (k - 1) / (tlast[idx] - tfirst[idx]), np.nan)
+        freq[idx] = f
+        y, yd = ch.to_modal(X[idx, :n].T, X[idx, n:].T)
+        A = np.sqrt(y**2 + (yd / ch.omega[:, None]) ** 2).T
+        lab = _labels_from(A, f, A_star, U, ch.omega, settings.amp_rtol,
+                           settings.freq_rtol, settings.other_factor)
+        st = status[idx]
+        lab[st == _kernel.DIVERGED] = -1
+        lab[st == _kernel.MAX_SWITCHES] = 0
+        same = (lab == labels[idx]) & (lab > 0)
+        streak[idx] = np.where(same, streak[idx] + 1, np.where(lab > 0, 1, 0))
+        labels[idx] = lab
+        stop = st != _kernel.RUNNING
+        if settings.settle:
+            now_settled = streak[idx] >= settings.settle_checks
+            settled[idx[now_settled]] = True
+            stop |= now_settled
+        done[idx[stop]] = True
+    y, yd = ch.to_modal(X[:, :n].T, X[:, n:].T)
+    amps = np.sqrt(y**2 + (yd / ch.omega[:, None]) ** 2).T
+    return {"labels": labels, "amplitudes": amps, "frequency": freq, "t_final": t,
+            "n_switches": nsw, "settled": settled, "status": status}
+
+
+@dataclass(frozen=True, eq=False)
+class BasinResult:
+    """Outcome of :func:`basin_fractions`.
+
+    Attributes
+    ----------
+    fractions, stderr, counts : dict
+        Per label (-1, 0, 1..n, every key present): fraction ``f`` of the initial
+        conditions, its binomial standard error ``sqrt(f(1-f)/N)``, and the count.
+    labels : ndarray (N,)
+        Per initial condition: ``k`` = limit cycle of mode ``k``, 0 = other / not
+        settled, -1 = diverged.
+    amplitudes : ndarray (N, n)
+        Modal amplitudes at the end of each run.
+    frequency : ndarray (N,)
+        Dominant angular frequency over the last check interval (from switch counts).
+    t_final : ndarray (N,)
+        Time each run stopped (earlier than the limit once its label had settled).
+    settled : ndarray of bool (N,)
+    n_switches : ndarray (N,)
+    initial : InitialConditions
+    A_star : ndarray (n,)
+        Predicted single-mode amplitudes used by the labels.
+    decay_time : float
+        Slowest modal decay time ``2/(beta omega_1^2)``; ``t_max`` is in these units.
+    t_max : float
+    """
+
+    fractions: dict
+    stderr: dict
+    counts: dict
+    labels: np.ndarray
+    amplitudes: np.ndarray
+    frequency: np.ndarray
+    t_final: np.ndarray
+    settled: np.ndarray
+    n_switches: np.ndarray
+    initial: InitialConditions
+    A_star: np.ndarray
+    decay_time: float
+    t_max: float
+
+    @property
+    def n_ics(self) -> int:
+        return int(self.labels.size)
+
+    @property
+    def modes_reached(self) -> tuple:
+        """Sorted modes (1-based) that at least one initial condition reached."""
+        return tuple(int(k) for k in np.unique(self.labels) if k > 0)
+
+    def to_frame(self):
+        """One row per label: ``label, count, fraction, stderr``."""
+        import pandas as pd
+
+        keys = sorted(self.counts)
+        return pd.DataFrame({"label": keys, "count": [self.counts[k] for k in keys],
+                             "fraction": [self.fractions[k] for k in keys],
+                             "stderr": [self.stderr[k] for k in keys]})
+
+    def per_ic_frame(self):
+        """One row per initial condition: label, final amplitudes, frequency, t_final."""
+        import pandas as pd
+
+        n = self.amplitudes.shape[1]
+        cols = {"label": self.labels, "frequency": self.frequency, "t_final": self.t_final,
+                "settled": self.settled, "n_switches": self.n_switches}
+        cols.update({f"A{i + 1}": self.amplitudes[:, i] for i in range(n)})
+        return pd.DataFrame(cols)
+
+
+def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
+                    scheme: str = "paper", ics: InitialConditions | None = None,
+                    t_max: float = 40.0, window: float = 1.0, settle: bool = True,
+                    settle_checks: int = 3, amp_rtol: float = 0.1, freq_rtol: float = 0.01,
+                    other_factor: float = 3.0, max_switches: int | None = None,
+                    executor: Executor | None = None, n_workers: int | None = None,
+                    progress: bool = True) -> BasinResult:
+    """Fractions of initial conditions reaching each single-mode limit cycle.
+
+    Each initial condition (:func:`sample_initial_conditions`) is simulated exactly
+    and checked every ``window`` slowest decay times ``2/(beta omega_1^2)``: its state
+    is labelled by :func:`label_attractor`'s criteria (dominant frequency from the
+    switches in the last interval).  A run stops once the same nonzero label was
+    found at ``settle_checks`` consecutive checks (``settle=True``), or at ``t_max``
+    decay times, where it keeps the label of its final state.
+
+    Parameters
+    ----------
+    ch, forcing
+    n_ics, seed, scheme
+        Passed to :func:`sample_initial_conditions` (ignored when ``ics`` is given).
+    ics : InitialConditions, optional
+    t_max : float
+        Time limit in slowest decay times.
+    window, settle, settle_checks
+        Check interval (decay times) and settling rule.
+    amp_rtol, freq_rtol, other_factor
+        Label tolerances, see :func:`label_attractor`.
+    max_switches : int, optional
+        Zeno guard per run (label 0 when hit).
+    executor : concurrent.futures.Executor, optional
+        Where the blocks of initial conditions run; by default a thread pool of
+        ``n_workers`` (default ``os.cpu_count()``) threads -- the compiled kernel
+        releases the GIL.
+    progress : bool
+        tqdm progress bar over initial conditions.
+
+    Returns
+    -------
+    BasinResult
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
+    >>> bf = saf.basin_fractions(ch, saf.SignForcing(0.01), n_ics=8, progress=False)
+    >>> bf.fractions[1], bf.counts[0]
+    (1.0, 0)
+    """
+    if not isinstance(ch, Chain):
+        raise ValueError(f"`chain` must be a saf_core.Chain, got {type(ch).__name__}")
+    _check_forcing(forcing)
+    settings = _Settings(
+        t_max=as_positive_scalar(t_max, "t_max"), window=as_positive_scalar(window, "window"),
+        settle=bool(settle), settle_checks=_as_count(settle_checks, "settle_checks"),
+        amp_rtol=as_positive_scalar(amp_rtol, "amp_rtol"),
+        freq_rtol=as_positive_scalar(freq_rtol, "freq_rtol"),
+        other_factor=as_positive_scalar(other_factor, "other_factor"),
+        max_switches=None if max_switches is None else _as_count(max_switches, "max_switches"),
+        scale=0.0)
+    if settings.window > settings.t_max:
+        raise ValueError("`window` must not exceed `t_max`")
+    if ics is None:
+        ics = sample_initial_conditions(ch, forcing, n=n_ics, seed=seed, scheme=scheme)
+    elif not isinstance(ics, InitialConditions):
+        raise ValueError("`ics` must be an InitialConditions from sample_initial_conditions")
+    elif ics.x.shape[1] != ch.n:
+        raise ValueError(f"`ics` has {ics.x.shape[1]} coordinates, the chain {ch.n}")
+    X = np.hstack([ics.x, ics.v])
+    N = X.shape[0]
+    radius = ics.radius if ics.radius > 0 else default_radius(ch, forcing)
+    settings = dataclasses.replace(settings, scale=float(radius))
+    if n_workers is not None:
+        n_workers = _as_count(n_workers, "n_workers")
+    workers = n_workers or os.cpu_count() or 1
+    n_blocks = min(N, 4 * workers) if workers > 1 else min(N, 8)
+    blocks = np.array_split(np.arange(N), n_blocks)
+    own_pool = executor is None
+    if own_pool:
+        executor = ThreadPoolExecutor(max_workers=workers)
+    elif hasattr(executor, "get_executor"):       # dask.distributed.Client
+        executor = executor.get_executor()
+    if not hasattr(executor, "submit"):
+        raise ValueError("`executor` must be a concurrent.futures.Executor or a dask Client")
+    from concurrent.futures import as_completed
+
+    from tqdm.auto import tqdm
+
+    results = [None] * len(blocks)
+    try:
+        futures = {executor.submit(_run_block, ch, forcing, X[b], settings): i
+                   for i, b in enumerate(blocks)}
+        with tqdm(total=N, unit="IC", disable=not progress, desc="basins") as bar:
+            for fut in as_completed(futures):
+                i = futures[fut]
+                results[i] = fut.result()
+                bar.update(blocks[i].size)
+    finally:
+        if own_pool:
+            executor.shutdown(wait=True)
+    merged = {key: np.concatenate([res[key] for res in results]) for key in results[0]}
+    labels = merged["labels"]
+    keys = list(range(-1, ch.n + 1))
+    counts = {k: int(np.sum(labels == k)) for k in keys}
+    fractions = {k: counts[k] / N for k in keys}
+    stderr = {k: math.sqrt(fractions[k] * (1 - fractions[k]) / N) for k in keys}
+    return BasinResult(fractions=fractions, stderr=stderr, counts=counts, labels=labels,
+                       amplitudes=merged["amplitudes"], frequency=merged["frequency"],
+                       t_final=merged["t_final"], settled=merged["settled"],
+                       n_switches=merged["n_switches"], initial=ics,
+                       A_star=_axial(ch, forcing), decay_time=slowest_decay_time(ch),
+                       t_max=settings.t_max)

@@ -1,0 +1,249 @@
+"""Command line: ``saf`` (or ``python -m saf_core``).
+
+Subcommands::
+
+    saf info   --masses 1 0.05 --stiffnesses 1 0.79 --beta 0.02 --forcing sign --eps 0.02
+    saf design --q 1.067 0.422 --beta 0.02
+    saf design --q-tilde - 1.55 - 1.55 --eps 0.05 --beta 0.02      (- = free entry)
+    saf basins --q 1.14 1.19 --beta 0.02 --eps 0.02 --n-ics 200
+    saf sweep  --axis 0.1 3 4 --axis 0.1 3 4 --beta 0.02 --n-ics 100 --out results.parquet
+
+A chain is given either physically (``--masses``/``--stiffnesses``) or by its modal
+ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed with
+:mod:`saf_core.design`).  Bad arguments print one line on stderr and exit with code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+CHAIN_HELP = "chain: --masses/--stiffnesses, or --q (sign) / --q-tilde (Heaviside)"
+
+
+def _float_or_free(text: str):
+    if text in ("-", "free", "none", "None"):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or '-', got {text!r}") from None
+
+
+def _add_chain(p, physical=True):
+    g = p.add_argument_group(CHAIN_HELP)
+    if physical:
+        g.add_argument("--masses", type=float, nargs="+", metavar="M")
+        g.add_argument("--stiffnesses", type=float, nargs="+", metavar="K")
+    g.add_argument("--q", type=float, nargs="+", metavar="Q",
+                   help="sign-forcing ratios q_1..q_{n-1} (designs an n-mass chain)")
+    g.add_argument("--q-tilde", type=_float_or_free, nargs="+", metavar="QT",
+                   help="Heaviside ratios q~_1..q~_n, '-' for a free entry")
+    g.add_argument("--beta", type=float, default=0.02, help="damping C = beta*K (0.02)")
+
+
+def _add_forcing(p, default=None):
+    g = p.add_argument_group("forcing")
+    g.add_argument("--forcing", choices=("sign", "heaviside"), default=default,
+                   help="default: sign, or heaviside with --q-tilde")
+    g.add_argument("--eps", type=float, default=None,
+                   help="forcing strength (0.02 sign, 0.05 Heaviside)")
+    g.add_argument("--x0", type=float, default=0.03, help="Heaviside offset x0 (0.03)")
+
+
+def _forcing_kind(args):
+    if args.forcing:
+        return args.forcing
+    return "heaviside" if getattr(args, "q_tilde", None) else "sign"
+
+
+def _make_forcing(args):
+    import saf_core as saf
+
+    kind = _forcing_kind(args)
+    eps = args.eps if args.eps is not None else (0.02 if kind == "sign" else 0.05)
+    if kind == "sign":
+        return saf.SignForcing(eps)
+    return saf.HeavisideForcing(eps, args.x0)
+
+
+def _make_chain(args, forcing=None):
+    import saf_core as saf
+
+    given = [name for name in ("masses", "q", "q_tilde") if getattr(args, name, None)]
+    if len(given) != 1:
+        raise ValueError(f"give exactly one chain: {CHAIN_HELP}")
+    if args.masses is not None if hasattr(args, "masses") else False:
+        if args.stiffnesses is None:
+            raise ValueError("`stiffnesses` are required with `masses`")
+        return saf.Chain(masses=args.masses, stiffnesses=args.stiffnesses, beta=args.beta)
+    if args.q:
+        return saf.Chain.from_q(args.q, beta=args.beta)
+    eps = forcing.eps if forcing is not None else (args.eps or 0.05)
+    return saf.Chain.from_q_tilde(args.q_tilde, eps=eps, beta=args.beta)
+
+
+def _print_chain(ch, out):
+    import pandas as pd
+
+    frame = pd.DataFrame({"mass": ch.masses, "stiffness": ch.stiffnesses,
+                          "omega": ch.omega, "Phi_n": ch.tip,
+                          "damping_ratio": ch.damping_ratios,
+                          "decay_time": 1 / ch.decay_rates},
+                         index=pd.RangeIndex(1, ch.n + 1, name="i"))
+    print(f"chain: n = {ch.n}, beta = {ch.beta:g}", file=out)
+    print(frame.to_string(float_format=lambda v: f"{v:.6g}"), file=out)
+
+
+def cmd_info(args, out):
+    import pandas as pd
+
+    import saf_core as saf
+
+    forcing = _make_forcing(args)
+    ch = _make_chain(args, forcing)
+    _print_chain(ch, out)
+    if isinstance(forcing, saf.SignForcing):
+        print("q (eq. 5, Table 1): " + " ".join(f"{v:.6g}" for v in ch.q), file=out)
+    else:
+        print("q~ (Table 3): " + " ".join(f"{v:.6g}" for v in ch.q_tilde(forcing.eps)),
+              file=out)
+    points = saf.axial_points(ch, forcing)
+    rows = [{"mode": p.modes[0], "A*": p.amplitudes[p.modes[0] - 1], "kind": p.kind,
+             "stable": p.stable, "max_eigenvalue": float(np.max(np.real(p.eigenvalues)))}
+            for p in points]
+    print(f"forcing: {forcing}", file=out)
+    if rows:
+        print("axial critical points (single-mode limit cycles):", file=out)
+        print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.6g}"),
+              file=out)
+    print(f"stability code: {saf.stability_code(ch, forcing)}", file=out)
+    return 0
+
+
+def cmd_design(args, out):
+    import saf_core as saf
+
+    if args.q_tilde and args.eps is None:
+        args.eps = 0.05
+    ch = _make_chain(args)
+    _print_chain(ch, out)
+    print(f"masses: {' '.join(f'{v:.10g}' for v in ch.masses)}", file=out)
+    print(f"stiffnesses: {' '.join(f'{v:.10g}' for v in ch.stiffnesses)}", file=out)
+    if args.q:
+        print("q: " + " ".join(f"{v:.10g}" for v in ch.q), file=out)
+        print(f"stability code (sign): {saf.stability_code(ch, saf.SignForcing(0.02))}",
+              file=out)
+    else:
+        print("q~: " + " ".join(f"{v:.10g}" for v in ch.q_tilde(args.eps)), file=out)
+    return 0
+
+
+def cmd_basins(args, out):
+    import saf_core as saf
+
+    forcing = _make_forcing(args)
+    ch = _make_chain(args, forcing)
+    bf = saf.basin_fractions(ch, forcing, n_ics=args.n_ics, seed=args.seed,
+                             scheme=args.scheme, t_max=args.t_max, n_workers=args.workers,
+                             progress=not args.no_progress)
+    print(f"{bf.n_ics} initial conditions ({args.scheme}), stability code "
+          f"{saf.stability_code(ch, forcing)}; label k = mode-k limit cycle, 0 = other, "
+          "-1 = diverged", file=out)
+    print(bf.to_frame().to_string(index=False, float_format=lambda v: f"{v:.4f}"), file=out)
+    if args.out:
+        from .sweeps import _store_path, _write_store
+
+        _write_store(bf.per_ic_frame(), _store_path(args.out))
+        print(f"per-IC results written to {args.out}", file=out)
+    return 0
+
+
+def cmd_sweep(args, out):
+    from .sweeps import BasinStudy, CodeStudy, QPoint, QTildePoint, sweep
+
+    kind = args.forcing or "sign"
+    axes = []
+    for start, stop, num in args.axis:
+        if num != int(num) or num < 1:
+            raise ValueError(f"`axis` point count must be a positive integer, got {num:g}")
+        axes.append(np.linspace(start, stop, int(num)))
+    grid = [tuple(p) for p in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T]
+    eps = args.eps if args.eps is not None else (0.02 if kind == "sign" else 0.05)
+    if kind == "sign":
+        build = QPoint(beta=args.beta, eps=eps)
+    else:
+        modes = tuple(args.modes) if args.modes else (2, 4)
+        if len(modes) != len(axes):
+            raise ValueError(f"`modes` must name one mode per --axis, got {modes}")
+        build = QTildePoint(n=args.n, modes=modes, eps=eps, beta=args.beta, x0=args.x0)
+    study = CodeStudy() if args.study == "code" else BasinStudy(n_ics=args.n_ics,
+                                                                seed=args.seed)
+    df = sweep(grid, build, study, n_workers=args.workers, store=args.out,
+               progress=not args.no_progress)
+    print(df.to_string(index=False, float_format=lambda v: f"{v:.4g}"), file=out)
+    print(f"{len(df)} points in {args.out}", file=out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="saf", description="Spring-mass chains under discontinuous tip forcing "
+        "(Choudhury & Ganesh): modal data, stability codes, exact simulation, basins.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("info", help="modal data, q values, axial points, stability code")
+    _add_chain(p)
+    _add_forcing(p)
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("design", help="a chain for given q (sign) or q~ (Heaviside) values")
+    _add_chain(p, physical=False)
+    p.add_argument("--eps", type=float, default=None, help="Heaviside eps for --q-tilde (0.05)")
+    p.set_defaults(func=cmd_design)
+
+    p = sub.add_parser("basins", help="basin fractions of the single-mode limit cycles")
+    _add_chain(p)
+    _add_forcing(p)
+    p.add_argument("--n-ics", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scheme", choices=("paper", "uniform"), default="paper")
+    p.add_argument("--t-max", type=float, default=40.0, help="time limit, slowest decay times")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--out", default=None, help="per-IC table (.csv or .parquet)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_basins)
+
+    p = sub.add_parser("sweep", help="basin fractions (or codes) over a grid of q or q~")
+    p.add_argument("--axis", type=float, nargs=3, action="append", required=True,
+                   metavar=("START", "STOP", "NUM"), help="one per grid coordinate")
+    p.add_argument("--beta", type=float, default=0.02)
+    _add_forcing(p, default="sign")
+    p.add_argument("--n", type=int, default=4, help="Heaviside: number of masses (4)")
+    p.add_argument("--modes", type=int, nargs="+", help="Heaviside: modes of the axes (2 4)")
+    p.add_argument("--study", choices=("basins", "code"), default="basins")
+    p.add_argument("--n-ics", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--out", default="results.parquet", help="store (.parquet or .csv)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_sweep)
+    return parser
+
+
+def main(argv=None, out=None) -> int:
+    """Entry point of ``saf``; returns the exit code (2 for bad arguments)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    out = sys.stdout if out is None else out
+    try:
+        return args.func(args, out)
+    except ValueError as exc:   # saf_core's argument errors, incl. DesignError
+        message = " ".join(str(exc).split())
+        print(f"saf {args.command}: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

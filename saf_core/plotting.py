@@ -1,0 +1,488 @@
+"""Figures of the book and sliders that keep working in the static HTML.
+
+The figure functions draw data computed elsewhere in ``saf_core`` (or call its
+public functions); no algorithm lives here.
+
+Static sliders
+--------------
+A static HTML page has no kernel, so a slider cannot call back into Python.
+:func:`frame_slider` and :func:`frame_grid` therefore draw every frame in advance
+(PNG bytes in ``ipywidgets.Image`` widgets inside an ``ipywidgets.Stack``) and link the
+slider to the stack's ``selected_index`` with ``ipywidgets.jslink``.  The link runs in
+the browser's widget manager, so moving the slider switches frames in the built book
+exactly as it does in a live notebook.
+"""
+from __future__ import annotations
+
+import io
+from typing import Callable, Sequence
+
+import numpy as np
+
+#: Resolution of slider frames: small PNGs keep the pages light.
+FRAME_DPI = 80
+
+
+def figure_png(fig, dpi: int = FRAME_DPI) -> bytes:
+    """PNG bytes of a matplotlib figure, which is then closed.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from saf_core.plotting import figure_png
+    >>> fig, ax = plt.subplots()
+    >>> figure_png(fig)[:4]
+    b'\\x89PNG'
+    """
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _labels(values, fmt):
+    labels = [fmt.format(v) for v in values]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"`fmt` {fmt!r} gives repeated slider labels {labels}")
+    return labels
+
+
+def _stack(frames: Sequence[bytes]):
+    import ipywidgets as widgets
+
+    images = [widgets.Image(value=png, format="png") for png in frames]
+    return widgets.Stack(images, selected_index=0)
+
+
+def frame_slider(values: Sequence, draw: Callable, *, description: str = "value",
+                 fmt: str = "{:.3g}", initial: int = 0, dpi: int = FRAME_DPI):
+    """A slider over ``values`` showing ``draw(value)``, precomputed so it works without a kernel.
+
+    Parameters
+    ----------
+    values : sequence
+        Parameter values, one frame each.
+    draw : callable
+        ``draw(value)`` returns a matplotlib figure (it is closed after rendering).
+    description : str
+        Slider label.
+    fmt : str
+        Format of the value shown next to the slider.
+    initial : int
+        Index of the frame shown first.
+    dpi : int
+        Resolution of the frames.
+
+    Returns
+    -------
+    ipywidgets.VBox
+        Slider on top of the frame stack; ``.children == (slider, stack)``.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from saf_core.plotting import frame_slider
+    >>> def draw(k):
+    ...     fig, ax = plt.subplots(figsize=(1, 1))
+    ...     ax.plot([0, 1], [0, k])
+    ...     return fig
+    >>> box = frame_slider([1, 2, 3], draw, description="k")
+    >>> slider, stack = box.children
+    >>> len(stack.children), slider.index
+    (3, 0)
+    """
+    import ipywidgets as widgets
+
+    values = list(values)
+    if not values:
+        raise ValueError("`values` must not be empty")
+    if not 0 <= initial < len(values):
+        raise ValueError(f"`initial` must index `values` (0..{len(values) - 1}), got {initial}")
+    stack = _stack([figure_png(draw(v), dpi) for v in values])
+    slider = widgets.SelectionSlider(
+        options=list(zip(_labels(values, fmt), range(len(values)))),
+        index=initial, description=description, continuous_update=True,
+        layout=widgets.Layout(width="28em"), style={"description_width": "initial"})
+    stack.selected_index = initial
+    widgets.jslink((slider, "index"), (stack, "selected_index"))
+    return widgets.VBox([slider, stack])
+
+
+def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
+               descriptions: tuple[str, str] = ("x", "y"), fmt: str = "{:.3g}",
+               initial: tuple[int, int] = (0, 0), dpi: int = FRAME_DPI):
+    """Two sliders over a grid of precomputed frames ``draw(v1, v2)``.
+
+    The first slider selects a row of an outer stack; every row is an inner stack whose
+    index is linked to the second slider, so both links run client-side.
+
+    Returns
+    -------
+    ipywidgets.VBox
+        ``.children == (slider1, slider2, outer_stack)``.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from saf_core.plotting import frame_grid
+    >>> def draw(a, b):
+    ...     fig, ax = plt.subplots(figsize=(1, 1))
+    ...     ax.plot([a, b])
+    ...     return fig
+    >>> box = frame_grid([1, 2], [3, 4, 5], draw)
+    >>> s1, s2, outer = box.children
+    >>> len(outer.children), len(outer.children[0].children)
+    (2, 3)
+    """
+    import ipywidgets as widgets
+
+    values1, values2 = list(values1), list(values2)
+    if not values1 or not values2:
+        raise ValueError("`values1` and `values2` must not be empty")
+    i0, j0 = initial
+    sliders = []
+    for vals, desc, start in ((values1, descriptions[0], i0), (values2, descriptions[1], j0)):
+        if not 0 <= start < len(vals):
+            raise ValueError(f"`initial` must index the values, got {initial}")
+        sliders.append(widgets.SelectionSlider(
+            options=list(zip(_labels(vals, fmt), range(len(vals)))), index=start,
+            description=desc, layout=widgets.Layout(width="28em"),
+            style={"description_width": "initial"}))
+    rows = []
+    for v1 in values1:
+        row = _stack([figure_png(draw(v1, v2), dpi) for v2 in values2])
+        row.selected_index = j0
+        widgets.jslink((sliders[1], "index"), (row, "selected_index"))
+        rows.append(row)
+    outer = widgets.Stack(rows, selected_index=i0)
+    widgets.jslink((sliders[0], "index"), (outer, "selected_index"))
+    return widgets.VBox([sliders[0], sliders[1], outer])
+
+
+# -- Fig 1: the model -------------------------------------------------------------
+def _spring(ax, x0, x1, y, coils=5, height=0.12, **kw):
+    xs = np.linspace(x0, x1, 4 * coils + 3)
+    ys = np.full_like(xs, y)
+    ys[2:-2:2] = y + height
+    ys[3:-2:2] = y - height
+    ax.plot(xs, ys, **kw)
+
+
+def _damper(ax, x0, x1, y, **kw):
+    mid = (x0 + x1) / 2
+    w = 0.08
+    ax.plot([x0, mid - 0.05], [y, y], **kw)
+    ax.plot([mid - 0.05, mid - 0.05], [y - w, y + w], **kw)
+    ax.plot([mid - 0.12, mid + 0.08, mid + 0.08, mid - 0.12],
+            [y + 1.4 * w, y + 1.4 * w, y - 1.4 * w, y - 1.4 * w], **kw)
+    ax.plot([mid + 0.08, x1], [y, y], **kw)
+
+
+def plot_chain_schematic(n: int = 4, ax=None, forcing_label: str = r"$f(x_n, \dot x_n)$"):
+    """Fig 1: fixed-free chain of ``n`` masses with springs, dampers and a tip force.
+
+    Parameters
+    ----------
+    n : int
+        Number of masses drawn (the last one is labelled ``m_n``).
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure is made if omitted.
+    forcing_label : str
+        Label of the force arrow on the end mass.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> from saf_core.plotting import plot_chain_schematic
+    >>> fig = plot_chain_schematic(3)
+    >>> len(fig.axes)
+    1
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    if int(n) != n or n < 1:
+        raise ValueError(f"`n` must be a positive integer, got {n!r}")
+    n = int(n)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(1.9 * n + 2.2, 2.0))
+    else:
+        fig = ax.figure
+    line = dict(color="k", lw=1.2)
+    gap, box = 1.3, 0.7
+    ax.add_patch(Rectangle((-0.25, -0.6), 0.25, 1.2, hatch="///", fill=False, lw=0))
+    ax.plot([0, 0], [-0.6, 0.6], **line)
+    left = 0.0
+    names = [f"$m_{{{j}}}$" for j in range(1, n + 1)]
+    if n > 3:
+        names[-2] = r"$m_{n-1}$"
+        names[-1] = r"$m_{n}$"
+    for j in range(n):
+        x = left + gap
+        _spring(ax, left, x, 0.22, **line)
+        _damper(ax, left, x, -0.22, **line)
+        label = f"$k_{{{j + 1}}}$" if (n <= 3 or j < n - 2) else ("$k_{n-1}$" if j == n - 2 else "$k_n$")
+        ax.text((left + x) / 2, 0.45, label, ha="center", fontsize=10)
+        ax.add_patch(Rectangle((x, -0.4), box, 0.8, fc="#dbe7f3", ec="k", lw=1.2))
+        ax.text(x + box / 2, 0, names[j], ha="center", va="center", fontsize=11)
+        ax.annotate("", xy=(x + box / 2 + 0.35, -0.62), xytext=(x + box / 2 - 0.05, -0.62),
+                    arrowprops=dict(arrowstyle="->", lw=1))
+        ax.text(x + box / 2 + 0.4, -0.7, f"$x_{{{j + 1}}}$" if names[j][3:4].isdigit() else
+                names[j].replace("m", "x"), fontsize=10, va="center")
+        left = x + box
+    ax.annotate("", xy=(left + 1.0, 0), xytext=(left, 0),
+                arrowprops=dict(arrowstyle="-|>", lw=1.6, color="C3"))
+    ax.text(left + 1.05, 0.12, forcing_label, color="C3", fontsize=11)
+    ax.text(gap / 2, -0.58, r"$c_j=\beta k_j$", ha="center", fontsize=9)
+    ax.set_xlim(-0.4, left + 2.2)
+    ax.set_ylim(-0.9, 0.8)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    return fig
+
+
+# -- one-dimensional slow flows (SDOF, Figs 10-11) ---------------------------------
+def plot_slow_flow_1d(ax, A, dA, *, fixed_points=(), stable=(), label=None, color=None):
+    """Draw ``dA/dt`` against ``A`` with its fixed points (filled = stable, open = unstable).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    A, dA : array_like
+        Amplitudes and the slow-flow rate at them (e.g. from ``SlowFlow.rhs``).
+    fixed_points : sequence of float
+        Amplitudes of the fixed points to mark.
+    stable : sequence of bool
+        Stability of each fixed point.
+    label, color : optional
+        Passed to ``ax.plot``.
+    """
+    line, = ax.plot(A, dA, label=label, color=color)
+    for a, s in zip(fixed_points, stable):
+        ax.plot([a], [0.0], "o", ms=7, color=line.get_color(),
+                mfc=line.get_color() if s else "white", zorder=3)
+    ax.axhline(0, color="0.5", lw=0.8)
+    ax.set_xlabel("$A$")
+    ax.set_ylabel(r"$\dot A$")
+    return line
+
+
+# -- simulations ---------------------------------------------------------------------
+def plot_time_and_phase(ax_time, ax_phase, t, x, v, *, switch_x=None, color="C0", label=None):
+    """Displacement history and phase-plane trajectory of one coordinate (Fig 10).
+
+    Parameters
+    ----------
+    ax_time, ax_phase : matplotlib Axes
+    t, x, v : array_like
+        Times, displacement and velocity of the coordinate (e.g. the tip ``res.x[-1]``).
+    switch_x : float, optional
+        Displacement of a switching line ``x = switch_x`` to draw in the phase plane.
+    """
+    ax_time.plot(t, x, color=color, lw=0.8, label=label)
+    ax_time.set_xlabel("$t$")
+    ax_time.set_ylabel("$x$")
+    ax_phase.plot(x, v, color=color, lw=0.6, label=label)
+    ax_phase.plot([x[0]], [v[0]], "o", color=color, ms=4)
+    if switch_x is not None:
+        ax_phase.axvline(switch_x, color="C3", ls="--", lw=1)
+    ax_phase.set_xlabel("$x$")
+    ax_phase.set_ylabel(r"$\dot x$")
+
+
+def plot_basin_fractions(ax, fractions: dict, stderr: dict | None = None, *, n_modes: int,
+                         title: str = ""):
+    """Bar chart of the share of initial conditions ending on each attractor (Figs 6, 8, 9).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    fractions : dict
+        ``{label: fraction}`` with label ``k`` = single-mode limit cycle of mode ``k``,
+        ``0`` = anything else, ``-1`` = diverged (``saf_core`` basin labels).
+    stderr : dict, optional
+        Standard errors with the same keys, drawn as error bars.
+    n_modes : int
+        Number of modes (bars for every mode are drawn, empty ones included).
+    title : str
+    """
+    labels = list(range(1, n_modes + 1)) + [0]
+    names = [f"mode {k}" for k in range(1, n_modes + 1)] + ["other"]
+    if fractions.get(-1, 0):
+        labels.append(-1)
+        names.append("diverged")
+    heights = [100 * float(fractions.get(k, 0.0)) for k in labels]
+    errs = None if stderr is None else [100 * float(stderr.get(k, 0.0)) for k in labels]
+    colors = [f"C{k - 1}" if k > 0 else "0.6" for k in labels]
+    ax.bar(names, heights, yerr=errs, color=colors, capsize=3)
+    for x, h in enumerate(heights):
+        ax.text(x, h + 2, f"{h:.0f}%", ha="center", fontsize=8)
+    ax.set_ylim(0, 112)
+    ax.set_ylabel("initial conditions (%)")
+    if title:
+        ax.set_title(title, fontsize=10)
+
+
+# -- slow-flow phase planes (Figs 2, 3, 7) -----------------------------------------------
+def _point_style(point):
+    if point.stable:
+        return dict(marker="o", color="k", mfc="k")
+    if point.kind == "saddle":
+        return dict(marker="X", color="C3", mfc="C3")
+    return dict(marker="o", color="k", mfc="white")
+
+
+def plot_critical_points(ax, points, plane=(0, 1), *, mirror=True, ms=7):
+    """Mark critical points in a plane of modal amplitudes.
+
+    Filled black dots are stable nodes, red crosses saddles, open dots unstable nodes or
+    sources.  With ``mirror`` the copies in every quadrant are drawn as well (the slow
+    flow is odd in each amplitude).
+    """
+    i, j = plane
+    for p in points:
+        a, b = float(p.amplitudes[i]), float(p.amplitudes[j])
+        if any(p.amplitudes[k] != 0 for k in range(len(p.amplitudes)) if k not in plane):
+            continue  # not in this plane
+        copies = {(sa * a, sb * b) for sa in (1, -1) for sb in (1, -1)} if mirror else {(a, b)}
+        for x, y in copies:
+            ax.plot([x], [y], ls="none", ms=ms, zorder=4, **_point_style(p))
+
+
+def plot_phase_portrait(ax, sf, extent, *, points=(), plane=(0, 1), n_grid: int = 41,
+                        density: float = 1.1, others=None):
+    """Slow-flow phase portrait in a plane of modal amplitudes (Fig 2, lower row).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    sf : saf_core.SlowFlow
+        The slow flow; its ``rhs`` is evaluated on the grid.
+    extent : (float, float)
+        Half-widths of the plotted window along the two amplitudes.
+    points : sequence of CriticalPoint
+        Critical points to mark (see :func:`plot_critical_points`).
+    plane : (int, int)
+        0-based indices of the two amplitudes shown; the others are held at ``others``.
+    n_grid : int
+        Grid points per axis.
+    density : float
+        Streamline density.
+    others : array_like, optional
+        Values of the amplitudes not shown (default 0).
+    """
+    i, j = plane
+    a = np.linspace(-extent[0], extent[0], n_grid)
+    b = np.linspace(-extent[1], extent[1], n_grid)
+    X, Y = np.meshgrid(a, b)
+    A = np.zeros(X.shape + (sf.n,)) if others is None else np.broadcast_to(
+        np.asarray(others, float), X.shape + (sf.n,)).copy()
+    A[..., i], A[..., j] = X, Y
+    rate = sf.rhs(A)
+    U, V = rate[..., i] / extent[0], rate[..., j] / extent[1]
+    speed = np.hypot(U, V)
+    ax.streamplot(a, b, rate[..., i], rate[..., j], density=density, color=np.log10(speed + 1e-30),
+                  cmap="Blues", linewidth=0.7, arrowsize=0.8)
+    plot_critical_points(ax, points, plane)
+    ax.set_xlim(-extent[0], extent[0])
+    ax.set_ylim(-extent[1], extent[1])
+    ax.set_xlabel(f"$A_{i + 1}$")
+    ax.set_ylabel(f"$A_{j + 1}$")
+
+
+def plot_modal_envelopes(ax, t, amplitudes, *, A_star=None, slow=None, labels=None):
+    """Modal amplitudes of a simulation against time, with the predicted limit cycles.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    t : array_like
+        Times.
+    amplitudes : array_like (n, len(t))
+        Modal amplitudes (``saf_core.modal_amplitudes``).
+    A_star : array_like (n,), optional
+        Single-mode limit-cycle amplitudes drawn as dotted lines.
+    slow : (t, A) pair, optional
+        A slow-flow trajectory drawn dashed on top.
+    """
+    amplitudes = np.asarray(amplitudes)
+    for k, row in enumerate(amplitudes):
+        label = labels[k] if labels else f"$A_{k + 1}$"
+        ax.plot(t, row, color=f"C{k}", lw=0.9, label=label)
+        if A_star is not None and np.isfinite(A_star[k]):
+            ax.axhline(A_star[k], color=f"C{k}", ls=":", lw=1)
+    if slow is not None:
+        ts, As = slow
+        for k, row in enumerate(np.asarray(As)):
+            ax.plot(ts, np.abs(row), color=f"C{k}", ls="--", lw=1.2)
+    ax.set_xlabel("$t$")
+    ax.set_ylabel("modal amplitude")
+
+
+# -- stability maps (Figs 4, 5, 8(d)) -------------------------------------------------
+def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("x", "y"),
+                      annotate: bool = True, legend: bool = True):
+    """Colour a 2-D grid of categorical labels (stability codes, saddle types, ...).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    x, y : array_like
+        Grid values along columns and rows.
+    categories : array_like of str, shape (len(y), len(x))
+        The label of each grid point (e.g. ``StabilityMap.code``).
+    order : sequence of str, optional
+        Labels in legend order; by default sorted.
+    colors : dict, optional
+        ``{label: colour}``.
+    names : (str, str)
+        Axis labels.
+    annotate : bool
+        Write each label once near the centre of its region.
+    legend : bool
+        Draw a legend.
+
+    Returns
+    -------
+    list of str
+        The labels in colour order.
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    cats = np.asarray(categories, dtype=object)
+    present = sorted(set(cats.ravel().tolist()))
+    order = [c for c in (order or present) if c in present] + [c for c in present if c not in (order or [])]
+    palette = colors or {}
+    default = [f"C{k}" for k in range(10)] + ["0.8", "0.6", "0.4"]
+    cols = [palette.get(c, default[k % len(default)]) for k, c in enumerate(order)]
+    index = np.vectorize(order.index, otypes=[float])(cats)
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ax.pcolormesh(x, y, index, cmap=ListedColormap(cols), vmin=-0.5, vmax=len(order) - 0.5,
+                  shading="nearest", alpha=0.85)
+    if annotate:
+        X, Y = np.meshgrid(x, y)
+        for k, c in enumerate(order):
+            mask = index == k
+            if c and mask.sum() > 3:
+                ax.text(np.median(X[mask]), np.median(Y[mask]), c, ha="center", va="center",
+                        fontsize=8, bbox=dict(fc="white", alpha=0.6, lw=0))
+    if legend:
+        ax.legend(handles=[Patch(color=col, label=c or "none") for c, col in zip(order, cols)],
+                  fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    ax.set_xlabel(f"${names[0]}$")
+    ax.set_ylabel(f"${names[1]}$")
+    return order

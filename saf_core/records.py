@@ -1,0 +1,254 @@
+"""Machine-readable results of the book's notebooks, and their regression check.
+
+Each notebook of the book calls :func:`record` for the quantities it reproduces
+(stability codes, thresholds, amplitudes, basin fractions, ...).  A recorded value is
+
+* glued with myst-nb (when myst-nb is importable) so that the prose can show it
+  with ``{glue:text}`name```, never typed by hand, and
+* appended to a JSON file named by the environment variable ``SAF_BOOK_RECORDS``
+  (the book's build script sets it to one file per notebook), together with the
+  tolerance that fits the quantity.
+
+:func:`compare_records` checks a fresh set of records against reference records
+(the book's tests keep those under ``tests/notebook_references/``).
+
+Kinds of tolerance
+------------------
+``"exact"``
+    Strings, integers, booleans (and lists of them) must be equal.
+``"abs"``
+    ``|value - ref| <= tol`` elementwise.
+``"rel"``
+    ``|value - ref| <= tol * |ref|`` elementwise.
+``"stat"``
+    A statistical estimate with standard error ``stderr`` from ``n`` samples:
+    ``|value - ref| <= tol * sqrt(stderr**2 + stderr_ref**2 + 1/n**2)`` elementwise, i.e.
+    ``tol`` counts standard errors; the ``1/n`` floor keeps a fraction of exactly 0 or 1
+    (zero standard error) from demanding exact equality of a count.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: Environment variable naming the JSON file that :func:`record` appends to.
+RECORDS_ENV = "SAF_BOOK_RECORDS"
+
+KINDS = ("exact", "abs", "rel", "stat")
+
+
+def _plain(value):
+    """JSON-ready copy of ``value`` (numpy scalars/arrays to Python numbers/lists)."""
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        x = float(value)
+        if not math.isfinite(x):
+            return None if math.isnan(x) else ("inf" if x > 0 else "-inf")
+        return x
+    if isinstance(value, str):
+        return value
+    raise ValueError(f"`value` must be a number, string, bool or array of them, got {type(value).__name__}")
+
+
+def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
+           stderr=None, n: int | None = None, item: str = "", paper=None,
+           display: bool = False, note: str = ""):
+    """Record a reproduced quantity for the prose (glue) and for the regression test.
+
+    Parameters
+    ----------
+    name : str
+        Identifier, unique within the notebook; also the glue key used in the prose.
+    value : number, str, bool or array_like
+        The computed quantity.
+    kind : {"exact", "abs", "rel", "stat"}
+        How the regression test compares it with the reference (see the module notes).
+    tol : float, optional
+        Tolerance: absolute (``"abs"``), relative (``"rel"``) or a number of standard
+        errors (``"stat"``).  Required for every kind but ``"exact"``.
+    stderr : float or array_like, optional
+        Standard error of a ``"stat"`` value (same shape as ``value``).
+    n : int, optional
+        Sample count behind a ``"stat"`` value.
+    item : str
+        The paper item it reproduces ("Table 1", "Fig 2", "Eq 8", ...), for the
+        book's reproduction-status page.
+    paper : optional
+        The value the paper states for it, if it states one.
+    display : bool
+        Passed to ``myst_nb.glue``: whether the glued value also shows in the cell output.
+    note : str
+        Free text kept in the JSON file (e.g. what the paper states).
+
+    Returns
+    -------
+    value
+        The value, unchanged, so that ``x = record("x", compute())`` reads naturally.
+
+    Examples
+    --------
+    >>> import json, os, tempfile
+    >>> from saf_core.records import record, RECORDS_ENV
+    >>> path = os.path.join(tempfile.mkdtemp(), "nb.json")
+    >>> os.environ[RECORDS_ENV] = path
+    >>> record("code", "SSU")
+    'SSU'
+    >>> record("A1", 0.0637, kind="rel", tol=1e-9)
+    0.0637
+    >>> sorted(json.load(open(path)))
+    ['A1', 'code']
+    >>> del os.environ[RECORDS_ENV]
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError("`name` must be a non-empty string")
+    if kind not in KINDS:
+        raise ValueError(f"`kind` must be one of {KINDS}, got {kind!r}")
+    if kind != "exact":
+        if tol is None or not (float(tol) >= 0 and math.isfinite(float(tol))):
+            raise ValueError(f"`tol` must be a non-negative number for kind {kind!r}")
+    if kind == "stat" and (stderr is None or n is None or int(n) < 1):
+        raise ValueError("`stderr` and a positive `n` are required for kind 'stat'")
+    entry = {"value": _plain(value), "kind": kind}
+    if tol is not None:
+        entry["tol"] = float(tol)
+    if stderr is not None:
+        entry["stderr"] = _plain(stderr)
+    if n is not None:
+        entry["n"] = int(n)
+    if item:
+        entry["item"] = str(item)
+    if paper is not None:
+        entry["paper"] = _plain(paper)
+    if note:
+        entry["note"] = note
+
+    path = os.environ.get(RECORDS_ENV)
+    if path:
+        path = Path(path)
+        data = json.loads(path.read_text()) if path.exists() else {}
+        data[name] = entry
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+        tmp.replace(path)
+    _glue(name, value, display)
+    return value
+
+
+def _glue(name, value, display):
+    try:
+        from myst_nb import glue
+    except ImportError:  # plain Python (tests, scripts): nothing to glue into
+        return
+    glue(name, value, display=display)
+
+
+def _as_array(value):
+    return np.asarray([np.nan if v is None else float(v) for v in np.ravel(np.asarray(value, dtype=object))])
+
+
+def compare_entry(computed: dict, reference: dict) -> str | None:
+    """Compare one computed record with its reference; return a message if they disagree.
+
+    The tolerance and kind are the reference's (the test decides what is close enough).
+
+    Examples
+    --------
+    >>> from saf_core.records import compare_entry
+    >>> ref = {"value": 0.5, "kind": "abs", "tol": 1e-3}
+    >>> compare_entry({"value": 0.5004}, ref) is None
+    True
+    >>> compare_entry({"value": 0.51}, ref)
+    'value 0.51 differs from reference 0.5 by more than abs tol 0.001'
+    """
+    kind = reference.get("kind", "exact")
+    got, want = computed.get("value"), reference.get("value")
+    if kind == "exact":
+        return None if got == want else f"value {got!r} != reference {want!r}"
+    if got is None or want is None or np.shape(got) != np.shape(want):
+        return f"value {got!r} not comparable with reference {want!r}"
+    a, b = _as_array(got), _as_array(want)
+    if np.any(np.isnan(a) != np.isnan(b)):
+        return f"value {got!r} and reference {want!r} differ in which entries are undefined"
+    ok = ~np.isnan(b)
+    tol = float(reference["tol"])
+    if kind == "abs":
+        bound = np.full(b.shape, tol)
+    elif kind == "rel":
+        bound = tol * np.abs(b)
+    else:
+        n = int(reference.get("n") or computed.get("n") or 1)
+        s1 = _as_array(computed.get("stderr", 0.0)) * np.ones(b.shape)
+        s2 = _as_array(reference.get("stderr", 0.0)) * np.ones(b.shape)
+        bound = tol * np.sqrt(s1**2 + s2**2 + 1.0 / n**2)
+    if np.all(np.abs(a[ok] - b[ok]) <= bound[ok]):
+        return None
+    return f"value {got!r} differs from reference {want!r} by more than {kind} tol {tol:g}"
+
+
+def compare_records(computed: dict, reference: dict) -> list[str]:
+    """All disagreements between a notebook's records and its references.
+
+    Every reference name must have been recorded; extra computed names are ignored
+    (a new quantity needs a reference before it is checked).
+    """
+    problems = []
+    for name, ref in sorted(reference.items()):
+        if name not in computed:
+            problems.append(f"{name}: not recorded")
+            continue
+        msg = compare_entry(computed[name], ref)
+        if msg:
+            problems.append(f"{name}: {msg}")
+    return problems
+
+
+def load_records(directory) -> dict[str, dict]:
+    """All records written by a build: ``{notebook stem: {name: entry}}``."""
+    directory = Path(directory)
+    return {p.stem: json.loads(p.read_text()) for p in sorted(directory.glob("*.json"))}
+
+
+def records_frame(directory):
+    """Records that name a paper item, one row each, as a pandas DataFrame.
+
+    Columns: ``item``, ``page``, ``quantity``, ``paper`` (value stated by the paper or
+    empty), ``computed`` and ``agrees`` (computed within the record's own tolerance of
+    the paper value; empty where the paper states none).
+    """
+    import pandas as pd
+
+    rows = []
+    for page, entries in load_records(directory).items():
+        for name, entry in entries.items():
+            if not entry.get("item"):
+                continue
+            agrees = ""
+            if "paper" in entry:
+                ref = dict(entry, value=entry["paper"])
+                if entry.get("kind") == "stat":
+                    ref["stderr"] = 0.0
+                agrees = "yes" if compare_entry(entry, ref) is None else "no"
+            rows.append({"item": entry["item"], "page": page, "quantity": name,
+                         "paper": _show(entry.get("paper", "")), "computed": _show(entry["value"]),
+                         "agrees": agrees})
+    return pd.DataFrame(rows, columns=["item", "page", "quantity", "paper", "computed", "agrees"])
+
+
+def _show(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    return str(value)

@@ -1,0 +1,79 @@
+"""The book builds warning-free and its notebooks reproduce the reference values.
+
+Every notebook is executed by papermill at ci fidelity (see tests/_book_build.py) and the
+values it records with ``saf_core.records.record`` are compared with
+``tests/notebook_references/<notebook>.json``, each with the tolerance kept in the
+reference (exact codes, relative tolerances for closed forms, standard errors for
+sampled fractions).  Entries the paper states are checked against the paper's value.
+"""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from _book_build import REFERENCES, build_book, chapter_notebooks
+from saf_core.records import compare_entry, compare_records, load_records
+
+
+@pytest.fixture(scope="module")
+def book():
+    build = build_book()
+    assert build.returncode == 0, "book build failed:\n" + build.log[-6000:]
+    return build
+
+
+def test_build_has_no_warnings(book):
+    # jupyter-book runs with -W --keep-going; check the log too, so a warning that
+    # did not fail the build (e.g. from papermill) is still noticed.
+    warnings = [line for line in book.log.splitlines() if re.search(r"WARNING|ERROR", line)
+                and "KeyboardInterrupt caught in kernel" not in line]
+    assert warnings == []
+
+
+def test_every_notebook_timed_and_shown(book):
+    timings = book.timings
+    assert timings["fidelity"] == "ci"
+    assert set(chapter_notebooks()) <= set(timings["seconds"])
+    page = (book.html / "book" / "execution_times.html").read_text()
+    for name, seconds in timings["seconds"].items():
+        assert name in page and f"{seconds:.1f}" in page
+        html = (book.html / "book" / f"{name}.html").read_text()
+        assert f"in {seconds:.1f} s" in html
+
+
+def test_parameters_cell_injected_and_hidden(book):
+    import nbformat
+
+    for stem in chapter_notebooks():
+        nb = nbformat.read(book.root / "_build" / "staging" / "book" / f"{stem}.ipynb", as_version=4)
+        injected = [c for c in nb.cells if "injected-parameters" in c.metadata.get("tags", [])]
+        assert len(injected) == 1, stem
+        assert "remove-cell" in injected[0].metadata["tags"]
+        assert 'FIDELITY = "ci"' in injected[0].source
+
+
+@pytest.mark.parametrize("stem", chapter_notebooks())
+def test_notebook_matches_references(book, stem):
+    computed = load_records(book.records).get(stem)
+    assert computed, f"{stem} recorded nothing"
+    ref_file = REFERENCES / f"{stem}.json"
+    assert ref_file.exists(), f"no reference values for {stem}: run tools/update_references.py"
+    problems = compare_records(computed, json.loads(ref_file.read_text()))
+    assert problems == []
+
+
+def test_compare_detects_each_kind_of_difference():
+    # The comparison itself: each kind fails just outside its tolerance and passes inside.
+    assert compare_entry({"value": "SSU"}, {"value": "SSU"}) is None
+    assert compare_entry({"value": "SSS"}, {"value": "SSU"}) is not None
+    assert compare_entry({"value": 1.0 + 9e-10}, {"value": 1.0, "kind": "rel", "tol": 1e-9}) is None
+    assert compare_entry({"value": 1.0 + 2e-9}, {"value": 1.0, "kind": "rel", "tol": 1e-9}) is not None
+    assert compare_entry({"value": [0.1, 0.2]}, {"value": [0.1, 0.2005], "kind": "abs", "tol": 1e-3}) is None
+    assert compare_entry({"value": [0.1, 0.2]}, {"value": [0.1, 0.21], "kind": "abs", "tol": 1e-3}) is not None
+    # stat: 4 standard errors of combined sqrt(0.01**2 + 0.01**2 + 1/100**2) = 0.0173...
+    ref = {"value": 0.5, "kind": "stat", "tol": 4, "stderr": 0.01, "n": 100}
+    assert compare_entry({"value": 0.56, "stderr": 0.01}, ref) is None
+    assert compare_entry({"value": 0.58, "stderr": 0.01}, ref) is not None
+    assert compare_records({}, {"x": {"value": 1}}) == ["x: not recorded"]

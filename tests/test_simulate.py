@@ -1,0 +1,230 @@
+"""Exact simulator against an independent tight solve_ivp integration and energy balance."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+import saf_core as saf
+from saf_core.simulate import modal_amplitudes, simulate
+
+CHAINS = {
+    2: saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02),
+    3: saf.Chain(masses=[1, 0.6, 0.3], stiffnesses=[1, 0.8, 0.5], beta=0.02),
+    4: saf.Chain(masses=[1, 0.8, 0.6, 0.4], stiffnesses=[1, 0.9, 0.7, 0.5], beta=0.02),
+}
+FORCINGS = {"sign": saf.SignForcing(0.02), "heaviside": saf.HeavisideForcing(0.05, 0.03)}
+
+
+def reference(ch, forcing, x0, v0, t_span):
+    """DOP853 at rtol 1e-12 / atol 1e-14, restarted at every switch, event direction set."""
+    n = ch.n
+    minv = 1 / ch.masses
+    sign = isinstance(forcing, saf.SignForcing)
+
+    def rhs(region):
+        def f(t, X):
+            x, v = X[:n], X[n:]
+            if sign:
+                tip = forcing.eps if region else -forcing.eps
+            else:
+                tip = forcing.eps * v[-1] if region else 0.0
+            a = -(ch.K @ x + ch.C @ v)
+            a[-1] += tip
+            return np.concatenate([v, minv * a])
+        return f
+
+    def g(t, X):
+        return X[2 * n - 1] if sign else X[n - 1] + forcing.x0
+
+    X = np.concatenate([x0, v0]).astype(float)
+    t, t1 = t_span
+    region = 1 if g(t, X) > 0 else 0
+    switches = []
+    while True:
+        def event(t, X):
+            return g(t, X)
+        event.terminal = True
+        event.direction = -1 if region == 1 else 1
+        sol = integrate.solve_ivp(rhs(region), (t, t1), X, method="DOP853", rtol=1e-12,
+                                  atol=1e-14, events=event)
+        if sol.status != 1:
+            return sol.y[:, -1], np.array(switches)
+        t, X = sol.t_events[0][0], sol.y_events[0][0]
+        region = 1 - region
+        switches.append(t)
+
+
+def energy(ch, x, v):
+    return 0.5 * np.einsum("i...,ij,j...->...", v, ch.M, v) + \
+        0.5 * np.einsum("i...,ij,j...->...", x, ch.K, x)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("kind", ["sign", "heaviside"])
+def test_final_state_matches_tight_solve_ivp(n, kind):
+    ch, forcing = CHAINS[n], FORCINGS[kind]
+    rng = np.random.default_rng(n)
+    x0, v0 = 0.2 * rng.standard_normal(n), 0.2 * rng.standard_normal(n)
+    res = simulate(ch, forcing, x0, v0, (0.0, 100.0))
+    X_ref, switches = reference(ch, forcing, x0, v0, (0.0, 100.0))
+    X = np.concatenate([res.x_final, res.v_final])
+    assert res.status == "finished" and res.success
+    assert res.n_switches == switches.size > 10
+    assert np.max(np.abs(X - X_ref)) <= 1e-8 * np.max(np.abs(X_ref))
+    np.testing.assert_allclose(res.t_switch, switches, rtol=0, atol=1e-8)
+    # the default output: start, every switch, end
+    np.testing.assert_array_equal(res.t[1:-1], res.t_switch)
+    assert res.t[0] == 0.0 and res.t[-1] == 100.0
+
+
+@pytest.mark.parametrize("kind", ["sign", "heaviside"])
+def test_energy_balance_by_quadrature(kind):
+    """Work of the tip force minus damping dissipation equals the energy change."""
+    ch, forcing = CHAINS[3], FORCINGS[kind]
+    x0, v0 = np.array([0.1, -0.05, 0.2]), np.array([0.0, 0.1, -0.1])
+    T = 60.0
+    res = simulate(ch, forcing, x0, v0, (0.0, T))
+
+    def power(t):
+        x, v = res.state_at([t])
+        x, v = x[:, 0], v[:, 0]
+        f_tip = float(forcing.force(x[-1], v[-1]))
+        return f_tip * v[-1] - v @ ch.C @ v
+
+    edges = np.concatenate([[0.0], res.t_switch, [T]])
+    net = sum(integrate.quad(power, a, b, epsabs=1e-14, epsrel=1e-12, limit=200)[0]
+              for a, b in zip(edges[:-1], edges[1:]))
+    dE = energy(ch, res.x_final, res.v_final) - energy(ch, x0, v0)
+    assert abs(net - dE) <= 1e-9 * max(abs(net), abs(dE), 1e-3)
+
+
+def test_switches_sit_on_the_surface_and_dense_output_is_continuous():
+    ch, forcing = CHAINS[3], FORCINGS["sign"]
+    res = simulate(ch, forcing, [0.1, 0.0, 0.0], [0.0, 0.0, 0.1], (0.0, 50.0))
+    x, v = res.state_at(res.t_switch)
+    scale = np.max(np.abs(res.v))
+    assert np.max(np.abs(v[-1])) <= 1e-13 * scale
+    # tip velocity changes sign across every switch
+    dt = 1e-6
+    before = res.state_at(res.t_switch - dt)[1][-1]
+    after = res.state_at(res.t_switch + dt)[1][-1]
+    assert np.all(before * after < 0)
+
+
+def test_t_eval_agrees_with_switch_output():
+    ch, forcing = CHAINS[2], FORCINGS["heaviside"]
+    full = simulate(ch, forcing, [0.1, 0.05], [0.0, 0.2], (0.0, 30.0))
+    res = simulate(ch, forcing, [0.1, 0.05], [0.0, 0.2], (0.0, 30.0), t_eval=full.t)
+    np.testing.assert_allclose(res.x, full.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.v, full.v, rtol=0, atol=1e-12)
+
+
+def test_start_on_heaviside_surface_at_rest_goes_to_the_side_of_the_acceleration():
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.02)
+    forcing = saf.HeavisideForcing(eps=0.03, x0=0.03)
+    # on the surface x = -x0 with v = 0: the spring pulls towards the origin (inside)
+    res = simulate(ch, forcing, [-0.03], [0.0], (0.0, 20.0))
+    X_ref, switches = reference(ch, forcing, np.array([-0.03 + 1e-13]), np.array([0.0]),
+                                (0.0, 20.0))
+    assert res.n_switches == switches.size
+    np.testing.assert_allclose(np.concatenate([res.x_final, res.v_final]), X_ref, atol=1e-9)
+
+
+def test_start_at_sign_origin_leaves_the_repelling_surface():
+    """At rest at the origin both relay sides push away from v_n = 0; the run leaves."""
+    ch, forcing = CHAINS[2], FORCINGS["sign"]
+    res = simulate(ch, forcing, [0.0, 0.0], [0.0, 0.0], (0.0, 200.0))
+    assert res.status == "finished" and res.n_switches > 10
+    A = modal_amplitudes(res, ch)
+    assert A[:, -1].max() > 3 * A[:, 1].max() > 0   # grows towards the limit cycle
+
+
+def test_start_inside_sign_sliding_band_picks_the_free_acceleration_side():
+    ch, forcing = CHAINS[2], FORCINGS["sign"]
+    # x chosen so the forcing-free tip acceleration is small and negative (inside the band)
+    x0 = np.array([0.0, 0.01 * forcing.eps / ch.stiffnesses[1]])
+    free_acc = -(ch.K @ x0)[-1] / ch.masses[-1]
+    assert -forcing.eps / ch.masses[-1] < free_acc < 0
+    res = simulate(ch, forcing, x0, [0.0, 0.0], (0.0, 1.0), t_eval=[1e-3])
+    assert res.v[-1, 0] < 0
+    ref, _ = reference(ch, forcing, x0, np.array([0.0, -1e-14]), (0.0, 1.0))
+    np.testing.assert_allclose(np.concatenate([res.x_final, res.v_final]), ref, atol=1e-9)
+
+
+def test_heaviside_beyond_q_tilde_two_diverges_without_overflow():
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.02)
+    forcing = saf.HeavisideForcing(eps=0.02 * 2.5, x0=0.03)   # q~ = 2.5
+    assert ch.q_tilde(forcing.eps)[0] == pytest.approx(2.5)
+    res = simulate(ch, forcing, [0.05], [0.0], (0.0, 1e6))
+    assert res.status == "diverged" and not res.success
+    assert 0 < res.t_final < 1e6
+    assert np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.v))
+    assert np.max(np.abs(res.x_final)) > 1e3 * 0.05
+    assert "divergence bound" in res.message
+
+
+def test_heaviside_below_one_decays_and_between_one_and_two_settles():
+    """Fig. 10 / Table 4: x0 > 0 gives a limit cycle at A*, x0 < 0 decays (q~ = 1.67)."""
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.02)
+    eps = 1.67 * 0.02
+    grow = simulate(ch, saf.HeavisideForcing(eps, 0.03), [0.001], [0.0], (0.0, 3000.0),
+                    t_eval=np.linspace(2900, 3000, 500))
+    decay = simulate(ch, saf.HeavisideForcing(eps, -0.03), [0.05], [0.0], (0.0, 3000.0),
+                     t_eval=[3000.0])
+    A_grow = modal_amplitudes(grow, ch)[0]
+    A_star = saf.axial_amplitudes(ch, saf.HeavisideForcing(eps, 0.03))[0]
+    assert abs(A_grow.mean() / A_star - 1) < 0.05
+    assert modal_amplitudes(decay, ch)[0, -1] < 1e-6
+
+
+def test_max_switches_stops_early():
+    ch, forcing = CHAINS[2], FORCINGS["sign"]
+    res = simulate(ch, forcing, [0.1, 0.0], [0.0, 0.1], (0.0, 100.0), max_switches=5)
+    assert res.status == "max_switches" and res.n_switches == 5 and not res.success
+    assert res.t_final == res.t_switch[-1] < 100.0
+    full = simulate(ch, forcing, [0.1, 0.0], [0.0, 0.1], (0.0, 100.0))
+    np.testing.assert_allclose(res.t_switch, full.t_switch[:5], rtol=1e-14)
+
+
+def test_many_switches_use_several_record_buffers():
+    ch, forcing = CHAINS[2], FORCINGS["sign"]
+    res = simulate(ch, forcing, [0.1, 0.0], [0.0, 0.1], (0.0, 6000.0))
+    assert res.n_switches > 4096
+    assert np.all(np.diff(res.t_switch) > 0) and res.t.size == res.n_switches + 2
+
+
+def test_modal_amplitudes_of_a_free_mode():
+    ch = CHAINS[3]
+    y = np.array([0.0, 0.3, 0.0])
+    x, v = ch.from_modal(y, np.zeros(3))
+    np.testing.assert_allclose(modal_amplitudes((x, v), ch), [0, 0.3, 0], atol=1e-14)
+    x, v = ch.from_modal(np.zeros(3), np.array([0.0, 0.0, 0.5 * ch.omega[2]]))
+    np.testing.assert_allclose(modal_amplitudes((x, v), ch), [0, 0, 0.5], atol=1e-14)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(x0=[0.1]), "`x0`"),
+    (dict(v0=[0.0, np.nan]), "`v0`"),
+    (dict(t_span=(1.0, 0.0)), "`t_span`"),
+    (dict(t_span=(0.0,)), "`t_span`"),
+    (dict(t_eval=[5.0, 1.0]), "`t_eval`"),
+    (dict(t_eval=[20.0]), "`t_eval`"),
+    (dict(max_switches=0), "`max_switches`"),
+    (dict(max_switches=2.5), "`max_switches`"),
+    (dict(forcing="sign"), "`forcing`"),
+    (dict(ch="chain"), "`chain`"),
+    (dict(divergence_bound=-1.0), "`divergence_bound`"),
+])
+def test_bad_input(kwargs, match):
+    args = dict(ch=CHAINS[2], forcing=FORCINGS["sign"], x0=[0.1, 0.0], v0=[0.0, 0.0],
+                t_span=(0.0, 10.0))
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        simulate(**args)
+
+
+def test_state_at_outside_the_run_is_an_error():
+    res = simulate(CHAINS[2], FORCINGS["sign"], [0.1, 0.0], [0.0, 0.0], (0.0, 10.0))
+    with pytest.raises(ValueError, match="`t`"):
+        res.state_at([11.0])
