@@ -172,17 +172,22 @@ class Chain:
         eps = as_positive_scalar(eps, "eps")
         return self.tip**2 * eps / (self.beta * self._omega**2)
 
-    def frequency_ratio_resonances(self, tol: float = 0.02) -> list[tuple[int, int, int]]:
-        """Mode pairs ``(i, j, k)`` (1-based) with ``omega_j/omega_i`` within ``tol`` of odd ``k``.
+    def frequency_ratio_resonances(self, tol: float = 0.02, harmonics: str = "odd") -> list[tuple[int, int, int]]:
+        """Mode pairs ``(i, j, k)`` (1-based) with ``omega_j/omega_i`` within ``tol`` of ``k``.
 
-        The square-wave forcing has odd harmonics, so ``omega_j = k*omega_i`` (k odd)
-        couples modes in a way first-order averaging ignores.
+        ``harmonics="odd"``: ``k`` odd -- the sign forcing is a square wave with odd
+        harmonics only; ``"all"``: any integer -- the offset ``x0`` makes the Heaviside
+        force asymmetric, with even harmonics too.  At such ratios the modes exchange
+        energy in a way first-order averaging ignores.
         """
+        if harmonics not in ("odd", "all"):
+            raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
+        step = 2 if harmonics == "odd" else 1
         hits = []
         for i in range(self.n):
             for j in range(i + 1, self.n):
                 ratio = self._omega[j] / self._omega[i]
-                k = 2 * int(np.floor((ratio - 1) / 2 + 0.5)) + 1
+                k = step * int(np.floor((ratio - 1) / step + 0.5)) + 1
                 if abs(ratio / k - 1) < tol:
                     hits.append((i + 1, j + 1, k))
         return hits

@@ -12,8 +12,10 @@ Admissible means
 
 * every ratio ``m_i/m_1`` and ``k_i/k_1`` lies in ``[1/ratio_bound, ratio_bound]``;
 * no internal resonance: no frequency ratio ``omega_j/omega_i`` lies within
-  ``resonance_tol`` (relative) of an odd integer -- the square-wave forcing has odd
-  harmonics, and ratio 1 (repeated frequencies) is excluded the same way;
+  ``resonance_tol`` (relative) of an odd integer -- the square-wave sign forcing has
+  odd harmonics, and ratio 1 (repeated frequencies) is excluded the same way; for
+  :func:`design_for_q_tilde` of every integer, since the offset ``x0`` gives the
+  Heaviside force even harmonics too;
 * every mode lightly damped, ``beta*omega_i/2 <= LIGHT_DAMPING_LIMIT`` (the
   assumption behind the averaging of eq. 2), so :class:`~saf_core.chain.Chain`
   issues no warning.  Scaling all masses lowers every frequency and changes neither
@@ -24,8 +26,10 @@ Admissible means
 *Least skewed* means the smallest Euclidean norm of the log ratios
 ``log(m_i/m_1)``, ``log(k_i/k_1)`` (``i >= 2``) -- the uniform chain scores 0.
 The optimum often lies on a constraint, typically a frequency ratio exactly
-``resonance_tol`` away from an odd integer (``omega_2/omega_1 = 3.06`` for
-``q = (0.1, 0.1)``); ask for a larger ``resonance_tol`` to keep a wider berth.
+``resonance_tol`` away from a resonant integer.  By default (``resonance_tol=None``)
+the widest margin of ``PREFERRED_RESONANCE_MARGINS`` (20 % down to the required 2 %)
+that admits a chain is used, so the designed chain behaves in simulation as the
+averaged equations predict.
 
 Method: targets and constraints are expressed in log parameters, where ``q`` and
 ``q~`` depend smoothly on the parameters through the eigenvalues and the tip
@@ -53,6 +57,10 @@ from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain, stiffne
 DEFAULT_RATIO_BOUND = 1e3
 #: Default relative distance a frequency ratio must keep from every odd integer.
 DEFAULT_RESONANCE_TOL = 0.02
+#: Margins tried in turn when ``resonance_tol`` is left at ``None``: the widest one that
+#: admits a chain wins.  A 2 % margin still allows e.g. omega_3/omega_2 = 1.045, where the
+#: simulated chain phase-locks two modes that averaging treats as independent.
+PREFERRED_RESONANCE_MARGINS = (0.2, 0.15, 0.1, 0.05, DEFAULT_RESONANCE_TOL)
 #: Default cap on the ``q~`` entries left free in :func:`design_for_q_tilde`; a clear
 #: margin below 1, where the trivial solution of that mode turns unstable (Table 3).
 DEFAULT_FREE_MAX = 0.9
@@ -136,6 +144,9 @@ class _Problem:
     damping_row: np.ndarray
     damping_offset: float
     log_omega_max: float
+    #: which frequency ratios count as resonant: odd integers (sign forcing, a square
+    #: wave) or every integer (Heaviside forcing, whose offset makes the force asymmetric)
+    harmonics: str = "odd"
 
     def __post_init__(self):
         self._cache_key = None
@@ -182,10 +193,11 @@ class _Problem:
         bands = np.empty((len(self._pairs), 2))
         for row, (i, j) in enumerate(self._pairs):
             ratio = math.exp(0.5 * (loglam[j] - loglam[i]))
-            # Odd integer just below: the nearest resonance-free band is the one above
-            # it, even when the ratio sits inside the exclusion zone of either end.
-            odd = 2 * math.floor((ratio - 1) / 2) + 1
-            bands[row] = (math.log(odd * (1 + tol)), math.log((odd + 2) * (1 - tol)))
+            # Resonant integer just below: the nearest resonance-free band is the one
+            # above it, even when the ratio sits inside the exclusion zone of either end.
+            step = 2 if self.harmonics == "odd" else 1
+            below = step * math.floor((ratio - 1) / step) + 1
+            bands[row] = (math.log(below * (1 + tol)), math.log((below + step) * (1 - tol)))
         return bands
 
     def log_ratios(self, u):
@@ -267,9 +279,12 @@ def _polish(problem: _Problem, u: np.ndarray) -> np.ndarray:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")   # SLSQP may probe extreme points; we check the result
-        res = scipy.optimize.minimize(skew, u, jac=skew_grad, method="SLSQP",
-                                      constraints=cons, bounds=bounds,
-                                      options={"maxiter": 100, "ftol": 1e-10})
+        try:
+            res = scipy.optimize.minimize(skew, u, jac=skew_grad, method="SLSQP",
+                                          constraints=cons, bounds=bounds,
+                                          options={"maxiter": 100, "ftol": 1e-10})
+        except (ValueError, np.linalg.LinAlgError):  # a probe left the finite parameter range
+            return u
     return res.x if np.all(np.isfinite(res.x)) else u
 
 
@@ -302,7 +317,7 @@ def _finish(problem: _Problem, u: np.ndarray, build, check_outputs) -> _Candidat
         return _Candidate(skew, None, "a mode is not lightly damped")
     except ValueError:
         return _Candidate(skew, None, "repeated natural frequencies")
-    if chain.frequency_ratio_resonances(problem.resonance_tol):
+    if chain.frequency_ratio_resonances(problem.resonance_tol, harmonics=problem.harmonics):
         return _Candidate(skew, None, "internal resonance")
     reason = check_outputs(chain)
     return _Candidate(skew, chain if reason is None else None, reason)
@@ -421,8 +436,21 @@ def _no_admissible_chain(argument, targets, n, ratio_bound, tol, extra, candidat
     )
 
 
+def _widest_margin(design, targets, resonance_tol, options):
+    """Run ``design`` with ``resonance_tol``, or with the widest preferred margin that works."""
+    if resonance_tol is not None:
+        return design(targets, resonance_tol=resonance_tol, **options)
+    error = None
+    for margin in PREFERRED_RESONANCE_MARGINS:
+        try:
+            return design(targets, resonance_tol=margin, **options)
+        except DesignError as exc:
+            error = exc
+    raise error
+
+
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
-                 ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=DEFAULT_RESONANCE_TOL,
+                 ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None,
                  n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose sign-forcing ratios ``q`` equal the targets.
 
@@ -451,7 +479,8 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         Every ``m_i/m_1`` and ``k_i/k_1`` must lie in ``[1/ratio_bound, ratio_bound]``.
     resonance_tol : float, optional
         No ``omega_j/omega_i`` may lie within this relative distance of an odd integer
-        (including 1, i.e. nearly repeated frequencies).
+        (including 1, i.e. nearly repeated frequencies).  By default the widest of
+        ``PREFERRED_RESONANCE_MARGINS`` (20 % down to the required 2 %) that admits a chain.
     n_starts : int, optional
         Number of deterministic starts of the search (the first is the uniform chain).
     seed : int, optional
@@ -493,6 +522,10 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     >>> ch.q.round(10).tolist(), round(float(ch.omega[0]), 12)
     ([1.067, 0.422], 1.0)
     """
+    if resonance_tol is None:
+        return _widest_margin(design_for_q, q, None, dict(
+            beta=beta, mass_scale=mass_scale, stiffness_scale=stiffness_scale, omega1=omega1,
+            ratio_bound=ratio_bound, n_starts=n_starts, seed=seed))
     targets = as_positive_vector(q, "q")
     beta = as_positive_scalar(beta, "beta")
     if mass_scale is not None:
@@ -567,7 +600,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
 
 
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
-                       ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=DEFAULT_RESONANCE_TOL,
+                       ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None,
                        n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose Heaviside ratios ``q~`` equal the targets.
 
@@ -625,6 +658,10 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     >>> qt[[1, 3]].round(10).tolist(), bool(qt[0] <= 0.9 and qt[2] <= 0.9)
     ([1.55, 1.55], True)
     """
+    if resonance_tol is None:
+        return _widest_margin(design_for_q_tilde, q_tilde, None, dict(
+            eps=eps, beta=beta, mass_scale=mass_scale, free_max=free_max,
+            ratio_bound=ratio_bound, n_starts=n_starts, seed=seed))
     targets = _as_targets_with_free(q_tilde, "q_tilde")
     eps = as_positive_scalar(eps, "eps")
     beta = as_positive_scalar(beta, "beta")
@@ -654,6 +691,7 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
         damping_offset=0.0 if mass_scale is None else -0.5 * math.log(mass_scale),
         log_omega_max=math.inf if mass_scale is None
         else math.log(2 * LIGHT_DAMPING_LIMIT / beta),
+        harmonics="all",
     )
 
     def prepare(u):

@@ -128,3 +128,14 @@ def test_odd_harmonic_resonance_detection():
     k = 2 * round((ratio - 1) / 2) + 1
     assert (ch.frequency_ratio_resonances(tol=abs(ratio / k - 1) * 1.01) == [(1, 2, k)])
     assert ch.frequency_ratio_resonances(tol=abs(ratio / k - 1) * 0.99) == []
+
+
+def test_even_harmonics_are_flagged_only_when_asked():
+    ch = saf.Chain.from_q_tilde([0.5, 1.5], eps=0.05, beta=0.02, resonance_tol=0.02)
+    ratio = ch.omega[1] / ch.omega[0]
+    k = int(round(ratio))
+    tol = abs(ratio / k - 1) * 1.01
+    assert ((1, 2, k) in ch.frequency_ratio_resonances(tol, harmonics="all"))
+    assert ((1, 2, k) in ch.frequency_ratio_resonances(tol)) == (k % 2 == 1)
+    with pytest.raises(ValueError, match="`harmonics` must be"):
+        ch.frequency_ratio_resonances(0.02, harmonics="even")

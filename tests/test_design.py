@@ -297,3 +297,30 @@ def test_unreachable_q_raises_design_error():
     assert isinstance(info.value, ValueError)
     with pytest.raises(saf.DesignError, match=r"`q` = \[3\.4\] is not reachable.*\[0\.5, 2\]"):
         saf.design_for_q([3.4], beta=BETA, ratio_bound=2.0)
+
+
+def integer_margin(chain, step):
+    """Smallest relative distance of any omega_j/omega_i from a resonant integer."""
+    w, _ = modal_data(chain.masses, chain.stiffnesses)
+    margin = np.inf
+    for i in range(w.size):
+        for j in range(i + 1, w.size):
+            r = w[j] / w[i]
+            ks = np.arange(1, int(r) + 3, step)
+            margin = min(margin, np.min(np.abs(r / ks - 1)))
+    return margin
+
+
+@pytest.mark.parametrize("q", [(0.1, 0.1), (1.067, 0.422), (1.711, 3), (2.678, 0.744)])
+def test_default_design_keeps_a_wider_berth_from_odd_harmonics(q):
+    tight = saf.design_for_q(q, beta=BETA, resonance_tol=0.02)
+    default = saf.design_for_q(q, beta=BETA)
+    assert integer_margin(default, 2) >= max(0.05, integer_margin(tight, 2) - 1e-9)
+    assert np.allclose(default.q, q, rtol=1e-10)
+
+
+@pytest.mark.parametrize("free", [(1.66, 1.23), (1.55, 1.55), (1.23, 1.77)])
+def test_heaviside_designs_avoid_even_harmonics_too(free):
+    ch = saf.design_for_q_tilde([None, free[0], None, free[1]], eps=0.05, beta=BETA)
+    assert integer_margin(ch, 1) >= 0.02
+    assert ch.frequency_ratio_resonances(0.02, harmonics="all") == []
