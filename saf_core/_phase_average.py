@@ -5,11 +5,14 @@ n-dimensional averages over the modal phases.  Every such average is an expectat
 over independent arcsine variables ``s_j = cos(phi_j)``, ``phi_j`` uniform on
 ``[0, pi]``.  We integrate the phase of the *largest* modal contribution in closed
 form, which leaves a continuous integrand whose only non-smooth points (square-root
-kinks) are known exactly.  The remaining phases are integrated by nested
-Gauss-Legendre rules, split at every kink and with a cosine change of variable
-that clusters nodes at the piece ends, so that square-root endpoint behaviour
-becomes analytic and the rule converges spectrally.  Modes with zero amplitude
-enter only through exact moments of ``cos`` and ``sin``.
+kinks) are known exactly.  The remaining phases are integrated level by level:
+each level is a Gauss-Legendre rule split at every kink, with a cosine change of
+variable that clusters nodes at the piece ends (square-root endpoint behaviour
+becomes analytic), and each level's result is kept as a piecewise Chebyshev
+interpolant for the next, so the cost grows about linearly with the number of
+modes.  Modes with zero amplitude enter only through exact moments of ``cos`` and
+``sin``.  The inner loops are compiled with numba (about 1.7x faster than the same
+algorithm in vectorised numpy at n = 4; numba is already needed by the simulator).
 
 Everything here works on non-negative contributions; signs are restored by the
 callers in :mod:`saf_core.slowflow`.
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from scipy import special
 
 #: Gauss-Legendre nodes per piece of each phase integral.  Chosen by a convergence
@@ -31,6 +35,9 @@ NODES_PER_PIECE = 28
 NEAR_MISS_RANGE = 0.5
 NEAR_MISS_LEVELS = 8
 NEAR_MISS_GRADING = 4.0
+#: Below this relative miss the near-singular zone is too small to matter (its
+#: contribution is ~ miss**1.5): the kink counts as sitting at the end.
+NEAR_MISS_FLOOR = 1e-10
 
 
 def cluster(v):
@@ -44,11 +51,6 @@ def cluster(v):
 
 def cluster_derivative(v):
     return np.pi / 2 * np.sin(np.pi * v)
-
-
-def uncluster(t):
-    """Inverse of :func:`cluster`."""
-    return np.arccos(np.clip(1 - 2 * t, -1.0, 1.0)) / np.pi
 
 
 @lru_cache(maxsize=8)
@@ -88,126 +90,191 @@ class Column:
         return a, b
 
 
-def nested_expectation(amplitudes, inner, kinks, columns, nodes=NODES_PER_PIECE):
-    """Expectations of ``inner(d)`` columns over ``d = sum_j amplitudes[j]*cos(phi_j)``.
+#: Kinds of level function evaluated by the compiled kernel.
+SIGN, HEAVISIDE, INTERPOLANT = 0, 1, 2
+
+
+def nested_expectation(amplitudes, inner, scale, shift, columns, nodes=NODES_PER_PIECE):
+    """Expectations of an innermost closed form over ``d = sum_j amplitudes[j]*cos(phi_j)``.
 
     Parameters
     ----------
     amplitudes : sequence of float
         Non-negative contributions of the numerically integrated modes; zero entries
         are integrated exactly by moments.
-    inner : callable
-        ``inner(d) -> array (len(d), n_funcs)``, continuous in ``d`` and smooth
-        except at ``kinks``.
-    kinks : sequence of float
-        Values of ``d`` where ``inner`` has square-root type singularities.
+    inner : {SIGN, HEAVISIDE}
+        The closed form left by the exactly integrated phase, as a function of
+        ``z = clip((shift + d)/scale, -1, 1)``: sign forcing ``[2 asin(z)/pi,
+        2 sqrt(1-z^2)/pi]`` (averages of ``sign`` and ``sign*sin``); Heaviside forcing
+        ``[acos(-z)/pi, (acos(-z) + z sqrt(1-z^2))/(2 pi)]`` (of ``H`` and ``H*sin^2``,
+        the latter is ``f_8/(2 pi)`` of eq. 18).  Both have square-root kinks at
+        ``d = -shift -+ scale``.
+    scale, shift : float
+        The exactly integrated contribution (positive) and the offset (``x0``).
     columns : sequence of Column
-        What to average; ``powers`` refer to indices into ``amplitudes``.
+        What to average; ``func`` picks the closed form, ``powers`` refer to indices
+        into ``amplitudes``.
+    nodes : int
+        Gauss-Legendre nodes per piece.
 
     Returns
     -------
     ndarray, shape (len(columns),)
     """
     amplitudes = np.asarray(amplitudes, dtype=float)
-    active = [j for j in range(amplitudes.size) if amplitudes[j] > 0]
-    # zero-amplitude modes factor out as exact moments
     factors = np.ones(len(columns))
-    for j in range(amplitudes.size):
-        if amplitudes[j] > 0:
-            continue
+    for j in np.flatnonzero(amplitudes <= 0):  # zero-amplitude modes: exact moments
         for c, col in enumerate(columns):
             a, b = col.exponents(j)
             if a or b:
                 factors[c] *= arcsine_moment(a, b)
-    keep = np.nonzero(factors)[0]
+    keep = np.flatnonzero(factors)
+    out = np.zeros(len(columns))
     if keep.size == 0:
-        return factors
+        return out
     # integrate small contributions outermost: fewer reachable kinks per level
-    order = sorted(active, key=lambda j: amplitudes[j])
+    order = sorted(np.flatnonzero(amplitudes > 0), key=lambda j: amplitudes[j])
     amps = amplitudes[order]
     cols = [columns[c] for c in keep]
-    func_index = np.array([col.func for col in cols])
-    powers = np.array([[col.exponents(j) for j in order] for col in cols], dtype=float)
-    if powers.size == 0:
-        powers = powers.reshape(len(cols), 0, 2)
+    func_index = np.array([col.func for col in cols], dtype=np.int64)
+    powers = np.array([[col.exponents(j) for j in order] for col in cols], dtype=np.int64)
+    powers = powers.reshape(len(cols), amps.size, 2)
     reach = np.concatenate([[0.0], np.cumsum(amps)])
+    t, dt = _piece_rule(nodes)
 
-    def evaluate_inner(d):
-        return inner(d)[:, func_index]
-
-    # Build F_j(c) = E[F_{j+1}(c + p_j cos(phi_j)) w_j] from the innermost level out,
-    # each as a piecewise interpolant on its range [-reach_j, reach_j]: the cost grows
-    # linearly with the number of modes instead of as a power.
-    evaluate, level_kinks = evaluate_inner, np.asarray(kinks, dtype=float)
+    # F_j(c) = E[F_{j+1}(c + p_j cos(phi_j)) w_j], from the innermost level out, each
+    # stored as an interpolant on its range [-reach_j, reach_j].
+    level_kinks = np.array([-shift - scale, -shift + scale])
+    source = (inner, _EMPTY_TABLE, _EMPTY, _EMPTY, _EMPTY)
     for j in range(amps.size - 1, 0, -1):
         p, half_range = amps[j], reach[j]
         own_kinks = np.concatenate([level_kinks - p, level_kinks + p])
         own_kinks = np.unique(own_kinks[np.abs(own_kinks) < half_range * (1 + NEAR_MISS_RANGE) + p])
         interpolant = _PiecewiseInterpolant(half_range, own_kinks, nodes + 4)
-        values = _phase_integral(evaluate, level_kinks, p, interpolant.nodes, powers[:, j, :], nodes)
-        evaluate = interpolant.fitted(values)
+        values = _phase_integral(interpolant.nodes, level_kinks, p, t, dt,
+                                 np.ascontiguousarray(powers[:, j, :]), func_index, scale, shift, *source)
+        source = (INTERPOLANT, values.reshape(interpolant.shape + (len(cols),)),
+                  interpolant.edges, interpolant.v, interpolant.weights)
         level_kinks = own_kinks
-    if amps.size:
-        result = _phase_integral(evaluate, level_kinks, amps[0], np.zeros(1), powers[:, 0, :], nodes)[0]
-    else:
-        result = evaluate(np.zeros(1))[0]
-    out = np.zeros(len(columns))
+    p0 = amps[0] if amps.size else 0.0
+    pw0 = np.ascontiguousarray(powers[:, 0, :]) if amps.size else np.zeros((len(cols), 2), np.int64)
+    result = _phase_integral(np.zeros(1), level_kinks, p0, t, dt, pw0, func_index, scale, shift, *source)[0]
     out[keep] = result * factors[keep]
     return out
 
 
-def _graded_cuts(distance, scale):
-    """Cut positions ``distance * grading**m`` (capped at ``scale``) towards a near-miss."""
-    return np.minimum(distance[..., None] * NEAR_MISS_GRADING ** np.arange(NEAR_MISS_LEVELS), scale)
+_EMPTY = np.zeros(2)
+_EMPTY_TABLE = np.zeros((1, 1, 1))
 
 
-def _phase_integral(evaluate, kinks, p, c, powers, nodes):
-    """``E_phi[evaluate(c + p cos(phi)) * cos^a sin^b]`` for every ``c``, split at kinks."""
-    t, dt = _piece_rule(nodes)
-    rel = (kinks[None, :] - c[:, None]) / p
-    cuts = [np.arccos(np.clip(rel, -1.0, 1.0))]
-    # A kink just beyond the reach of c + p*cos(phi) makes the integrand nearly
-    # singular at phi = 0 (or pi); grade the pieces geometrically towards that end.
-    miss = np.abs(rel) - 1
-    near = (miss > 0) & (miss < NEAR_MISS_RANGE)
-    if np.any(near):
-        graded = _graded_cuts(np.sqrt(2 * np.where(near, miss, 0.0)), np.pi)
-        graded = np.where(near[..., None], graded, 0.0)
-        graded = np.where((rel > 0)[..., None], graded, np.pi - graded)
-        cuts.append(graded.reshape(c.size, -1))
-    edges = np.sort(np.concatenate([np.zeros((c.size, 1)), *cuts, np.full((c.size, 1), np.pi)], axis=1), axis=1)
-    width = np.diff(edges, axis=1)
-    row, piece = np.nonzero(width > 1e-15)
-    lo, width = edges[row, piece], width[row, piece]
-    phi = lo[:, None] + width[:, None] * t
-    cos_phi = np.cos(phi)
-    values = evaluate((c[row][:, None] + p * cos_phi).ravel())
-    values = values.reshape(phi.shape + (values.shape[-1],))
-    w = (width[:, None] * dt / np.pi)[..., None] * cos_phi[..., None] ** powers[:, 0]
-    if np.any(powers[:, 1]):
-        w = w * np.sin(phi)[..., None] ** powers[:, 1]
-    piece_sums = np.einsum("qnc,qnc->qc", values, w)
-    starts = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
-    out = np.zeros((c.size, values.shape[-1]))
-    out[row[starts]] = np.add.reduceat(piece_sums, starts, axis=0)
+@njit(cache=True)
+def _evaluate(x, out, kind, func_index, scale, shift, table, edges, v_nodes, bary):
+    """Write the level function at ``x`` into ``out`` (one value per column)."""
+    n_cols = out.size
+    if kind == INTERPOLANT:
+        piece = np.searchsorted(edges, x, side="right") - 1
+        piece = min(max(piece, 0), edges.size - 2)
+        lo = edges[piece]
+        u = min(max((x - lo) / (edges[piece + 1] - lo), 0.0), 1.0)
+        v = np.arccos(1.0 - 2.0 * u) / np.pi
+        for col in range(n_cols):
+            out[col] = 0.0
+        total = 0.0
+        for k in range(v_nodes.size):
+            diff = v - v_nodes[k]
+            if diff == 0.0:
+                for col in range(n_cols):
+                    out[col] = table[piece, k, col]
+                return
+            w = bary[k] / diff
+            total += w
+            for col in range(n_cols):
+                out[col] += w * table[piece, k, col]
+        for col in range(n_cols):
+            out[col] /= total
+        return
+    z = min(max((shift + x) / scale, -1.0), 1.0)
+    root = np.sqrt(max(1.0 - z * z, 0.0))
+    for col in range(n_cols):
+        f = func_index[col]
+        if kind == SIGN:
+            out[col] = 2.0 / np.pi * (np.arcsin(z) if f == 0 else root)
+        else:
+            acos_neg = np.arccos(-z)
+            out[col] = acos_neg / np.pi if f == 0 else (acos_neg + z * root) / (2.0 * np.pi)
+
+
+@njit(cache=True)
+def _phase_integral(c, kinks, p, t, dt, powers, func_index, scale, shift,
+                    kind, table, edges, v_nodes, bary):
+    """``E_phi[F(c + p cos(phi)) cos^a sin^b]`` for every ``c``, split at the kinks of ``F``.
+
+    A kink just beyond the reach of ``c + p cos(phi)`` makes the integrand nearly
+    singular at ``phi = 0`` (or ``pi``): the pieces are graded geometrically towards
+    that end.  ``p = 0`` just evaluates ``F(c)``.
+    """
+    n_cols = func_index.size
+    out = np.zeros((c.size, n_cols))
+    value = np.empty(n_cols)
+    if p == 0.0:
+        for m in range(c.size):
+            _evaluate(c[m], value, kind, func_index, scale, shift, table, edges, v_nodes, bary)
+            for col in range(n_cols):
+                out[m, col] = value[col]
+        return out
+    cuts = np.empty(2 + kinks.size * (1 + NEAR_MISS_LEVELS))
+    for m in range(c.size):
+        cuts[0] = 0.0
+        cuts[1] = np.pi
+        count = 2
+        for k in range(kinks.size):
+            rel = (kinks[k] - c[m]) / p
+            cuts[count] = np.arccos(min(max(rel, -1.0), 1.0))
+            count += 1
+            miss = abs(rel) - 1.0
+            if NEAR_MISS_FLOOR < miss < NEAR_MISS_RANGE:
+                step = np.sqrt(2.0 * miss)
+                for _ in range(NEAR_MISS_LEVELS):
+                    cut = min(step, np.pi)
+                    cuts[count] = cut if rel > 0 else np.pi - cut
+                    count += 1
+                    step *= NEAR_MISS_GRADING
+        edge = np.sort(cuts[:count])
+        for piece in range(count - 1):
+            lo = edge[piece]
+            width = edge[piece + 1] - lo
+            if width <= 1e-15:
+                continue
+            for node in range(t.size):
+                phi = lo + width * t[node]
+                cos_phi = np.cos(phi)
+                sin_phi = np.sin(phi)
+                _evaluate(c[m] + p * cos_phi, value, kind, func_index, scale, shift,
+                          table, edges, v_nodes, bary)
+                w = width * dt[node] / np.pi
+                for col in range(n_cols):
+                    out[m, col] += (w * value[col] * cos_phi ** powers[col, 0]
+                                    * sin_phi ** powers[col, 1])
     return out
 
 
 class _PiecewiseInterpolant:
-    """Barycentric Chebyshev interpolation on ``[-half_range, half_range]``, split at kinks.
+    """Nodes of a barycentric Chebyshev interpolant on ``[-half_range, half_range]``.
 
-    Each piece uses the clustering map ``x = lo + width*cluster(v)`` so that the
-    square-root and ``x log x`` behaviour at a piece end is smooth in ``v``.
+    Pieces end at the kinks inside the range, and are graded towards an end when a
+    kink lies just beyond it; each piece uses the clustering map
+    ``x = lo + width*cluster(v)``, so square-root behaviour at its ends is analytic in ``v``.
     """
 
     def __init__(self, half_range, kinks, nodes):
         inside = kinks[np.abs(kinks) < half_range]
         edges = [np.array([-half_range, half_range]), inside]
-        for sign in (1.0, -1.0):  # near-miss kinks beyond either end of the range
+        for sign in (1.0, -1.0):
             gap = sign * kinks - half_range
-            gap = gap[(gap > 0) & (gap < NEAR_MISS_RANGE * half_range)]
+            gap = gap[(gap > NEAR_MISS_FLOOR * half_range) & (gap < NEAR_MISS_RANGE * half_range)]
             if gap.size:
-                cuts = _graded_cuts(gap, 2 * half_range).ravel()
+                cuts = np.minimum(gap[:, None] * NEAR_MISS_GRADING ** np.arange(NEAR_MISS_LEVELS),
+                                  2 * half_range).ravel()
                 edges.append(sign * (half_range - cuts))
         edges = np.unique(np.clip(np.concatenate(edges), -half_range, half_range))
         self.edges = edges[np.r_[True, np.diff(edges) > 1e-14 * half_range]]
@@ -218,52 +285,4 @@ class _PiecewiseInterpolant:
         self.weights[[0, -1]] *= 0.5
         lo, width = self.edges[:-1], np.diff(self.edges)
         self.nodes = (lo[:, None] + width[:, None] * cluster(self.v)).ravel()
-        self._shape = (lo.size, nodes)
-
-    def fitted(self, values):
-        table = values.reshape(self._shape + (values.shape[-1],))
-        edges, v_nodes, weights = self.edges, self.v, self.weights
-
-        def evaluate(x):
-            piece = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
-            lo, width = edges[piece], edges[piece + 1] - edges[piece]
-            v = uncluster((x - lo) / width)
-            out = np.empty((x.size, table.shape[-1]))
-            for index in np.unique(piece):
-                sel = piece == index
-                diff = v[sel, None] - v_nodes[None, :]
-                diff[diff == 0] = 1e-300
-                kernel = weights / diff
-                out[sel] = (kernel @ table[index]) / kernel.sum(axis=1, keepdims=True)
-            return out
-
-        return evaluate
-
-
-# ---------------------------------------------------------------------------
-# Innermost closed forms: one phase integrated exactly.
-# ---------------------------------------------------------------------------
-
-def sign_inner(d, a):
-    """Averages over the phase of contribution ``a`` of ``sign(a sin(theta) + d)``.
-
-    Columns: 0 ``E[sign]``, 1 ``E[sign*sin]``.
-    """
-    z = np.clip(d / a, -1.0, 1.0)
-    out = np.empty(z.shape + (2,))
-    out[..., 0] = 2 / np.pi * np.arcsin(z)
-    out[..., 1] = 2 / np.pi * np.sqrt(1 - z * z)
-    return out
-
-
-def heaviside_inner(d, p, x0):
-    """Averages over the phase of contribution ``p`` of ``H(x0 + d + p cos(theta))``.
-
-    Columns: 0 ``E[H]``, 1 ``E[H*sin^2]`` (the latter is ``f_8/(2 pi)`` of eq. 18).
-    """
-    z = np.clip((x0 + d) / p, -1.0, 1.0)
-    acos_neg = np.arccos(-z)
-    out = np.empty(z.shape + (2,))
-    out[..., 0] = acos_neg / np.pi
-    out[..., 1] = (acos_neg + z * np.sqrt(1 - z * z)) / (2 * np.pi)
-    return out
+        self.shape = (lo.size, nodes)

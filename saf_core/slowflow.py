@@ -83,7 +83,7 @@ def sign_average(a, *, nodes=pa.NODES_PER_PIECE):
     k = int(np.argmax(a))
     others, cols = _columns(a.size, k, (1, 0))
     ak = a[k]
-    return pa.nested_expectation(a[others], lambda d: pa.sign_inner(d, ak), [-ak, ak], cols, nodes)
+    return pa.nested_expectation(a[others], pa.SIGN, ak, 0.0, cols, nodes)
 
 
 def heaviside_average(p, x0, *, nodes=pa.NODES_PER_PIECE):
@@ -94,8 +94,7 @@ def heaviside_average(p, x0, *, nodes=pa.NODES_PER_PIECE):
     k = int(np.argmax(p))
     others, cols = _columns(p.size, k, (0, 2))
     pk = p[k]
-    return pa.nested_expectation(p[others], lambda d: pa.heaviside_inner(d, pk, x0),
-                                 [-x0 - pk, -x0 + pk], cols, nodes)
+    return pa.nested_expectation(p[others], pa.HEAVISIDE, pk, float(x0), cols, nodes)
 
 
 @dataclass
