@@ -60,3 +60,6 @@ from .basins import (BasinResult, InitialConditions, basin_fractions, label_attr
 __all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult",
             "InitialConditions", "basin_fractions", "label_attractor",
             "sample_initial_conditions"]
+from .sweeps import BasinStudy, CodeStudy, QPoint, QTildePoint, read_store, sweep
+
+__all__ += ["BasinStudy", "CodeStudy", "QPoint", "QTildePoint", "read_store", "sweep"]

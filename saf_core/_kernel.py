@@ -40,7 +40,7 @@ def _g(z, gc, geq, k):
     """k-th time derivative of the switching function for coefficients z."""
     acc = 0.0
     for j in range(z.shape[0]):
-        acc += (gc[j, k] * z[j]).real
+        acc += (gc[k, j] * z[j]).real
     if k == 0:
         acc += geq
     return acc
@@ -48,10 +48,9 @@ def _g(z, gc, geq, k):
 
 @njit(cache=True, nogil=True)
 def _state(z, V, Xeq, out):
-    m = z.shape[0]
-    for i in range(m):
+    for i in range(out.shape[0]):
         acc = 0.0
-        for j in range(m):
+        for j in range(z.shape[0]):
             acc += (V[i, j] * z[j]).real
         out[i] = Xeq[i] + acc
 
@@ -112,6 +111,10 @@ def _newton(za, mu, gc, geq, s, lo, hi, Flo, Fhi, mode, tol, zt, x):
         x = lo + (hi - lo) * Flo / (Flo - Fhi)
     if not (lo < x < hi):
         x = 0.5 * (lo + hi)
+    # Newton converges quadratically, with an error constant of order 1/width (the
+    # switching function varies on the sample-step scale): once a Newton step is below
+    # `final`, the step after it would be below tol, so it is not computed.
+    final = 0.03 * np.sqrt(tol * (hi - lo))
     for _ in range(200):
         F, dF = _F(za, mu, gc, geq, s, x, mode, zt)
         if F == 0.0:
@@ -120,10 +123,13 @@ def _newton(za, mu, gc, geq, s, lo, hi, Flo, Fhi, mode, tol, zt, x):
             lo = x
         else:
             hi = x
-        xn = x - F / dF if dF != 0.0 else 0.5 * (lo + hi)
+        newton = dF != 0.0
+        xn = x - F / dF if newton else 0.5 * (lo + hi)
         if not (lo < xn < hi):
             xn = 0.5 * (lo + hi)
-        if abs(xn - x) <= tol or hi - lo <= tol:
+            newton = False
+        step = abs(xn - x)
+        if step <= tol or hi - lo <= tol or (newton and step <= final):
             return xn
         x = xn
     return x
@@ -166,7 +172,7 @@ def choose_region(X, A, b, gvec, gconst):
 
 
 @njit(cache=True, nogil=True)
-def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, same,
+def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same,
             step, P, vnorm, bound, max_switches, n_switches, count_from,
             rec_t, rec_X, rec_r):
     """Advance one trajectory from (X, t0) in region r to t_end.
@@ -176,15 +182,17 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
     (status, t_reached, r, on_surface, n_switches, n_rec, n_window, t_first, t_last),
     the last three counting the switches at times >= count_from."""
     m = X.shape[0]
-    w = np.empty(m, dtype=np.complex128)
-    za = np.empty(m, dtype=np.complex128)
-    zb = np.empty(m, dtype=np.complex128)
-    zt = np.empty(m, dtype=np.complex128)
+    mh = mu.shape[1]     # propagated coefficients (half of m when conjugate-paired)
+    w = np.empty(mh, dtype=np.complex128)
+    za = np.empty(mh, dtype=np.complex128)
+    zb = np.empty(mh, dtype=np.complex128)
+    zt = np.empty(mh, dtype=np.complex128)
     xb = np.empty(m)
     diff = np.empty(m)
+    limit2 = bound * bound / (mh * vnorm * vnorm)
     for i in range(m):
         diff[i] = X[i] - Xeq[r, i]
-    for i in range(m):
+    for i in range(mh):
         acc = 0.0 + 0.0j
         for j in range(m):
             acc += Vinv[r, i, j] * diff[j]
@@ -200,7 +208,7 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
         mu_r = mu[r]
         gc_r = gc[r]
         geq_r = geq[r]
-        for j in range(m):
+        for j in range(mh):
             za[j] = w[j]
         a = 0.0
         ga = s * _g(za, gc_r, geq_r, 0)
@@ -221,29 +229,43 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
             found = True     # already past the surface by rounding: switch now
         duration = t_end - ts
         k = 0
+        decaying = True
+        for j in range(mh):
+            if mu_r[j].real > 0.0:
+                decaying = False
+        if decaying and not found and _never_switches(za, gc_r, geq_r, s):
+            a = duration                       # exact: jump to the end of the span
+            for j in range(mh):
+                za[j] = w[j] * np.exp(mu_r[j] * a)
         while not found:
             remaining = duration - a
             if remaining <= 0.0:
                 break
+            if k == REANCHOR_EVERY - 1 and decaying and _never_switches(za, gc_r, geq_r, s):
+                a = duration
+                for j in range(mh):
+                    za[j] = w[j] * np.exp(mu_r[j] * a)
+                break
             k += 1
             if remaining > step:
                 h = step
-                if k % REANCHOR_EVERY == 0:
-                    for j in range(m):
+                if k == REANCHOR_EVERY:
+                    k = 0
+                    for j in range(mh):
                         zb[j] = w[j] * np.exp(mu_r[j] * (a + h))
                 else:
-                    for j in range(m):
+                    for j in range(mh):
                         zb[j] = za[j] * P[r, j]
             else:
                 h = remaining
-                for j in range(m):
+                for j in range(mh):
                     zb[j] = za[j] * np.exp(mu_r[j] * h)
             size2 = 0.0
-            for j in range(m):
+            for j in range(mh):
                 size2 += zb[j].real * zb[j].real + zb[j].imag * zb[j].imag
-            # sum|z| <= sqrt(m * sum|z|^2): no square roots in the hot loop
-            if not (size2 * m * vnorm * vnorm <= bound * bound):
-                for j in range(m):
+            # vnorm*sum|z| <= vnorm*sqrt(mh * sum|z|^2): no square roots in the hot loop
+            if not (size2 <= limit2):
+                for j in range(mh):
                     za[j] = zb[j]
                 _state(za, V[r], Xeq[r], X)
                 return DIVERGED, ts + a + h, r, False, n_switches, n_rec, n_window, t_first, t_last
@@ -277,7 +299,7 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
                     Flo = ga
                     Fhi = gm
             if not found:
-                for j in range(m):
+                for j in range(mh):
                     za[j] = zb[j]
                 a += h
                 ga = gb
@@ -294,7 +316,7 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
                                 ROOT_RTOL * max(hi, step), zt, np.nan)
         else:
             delta = lo
-        for j in range(m):
+        for j in range(mh):
             zt[j] = za[j] * np.exp(mu_r[j] * delta)
         t_sw = ts + a + delta
         n_switches += 1
@@ -305,13 +327,13 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
             n_window += 1
         # into the other region
         if same:
-            for j in range(m):
+            for j in range(mh):
                 w[j] = zt[j] + shift[r, j]
         else:
-            for i in range(m):
+            for i in range(mh):
                 acc = shift[r, i]
-                for j in range(m):
-                    acc += T[r, i, j] * zt[j]
+                for j in range(mh):
+                    acc += TA[r, i, j] * zt[j] + TB[r, i, j] * np.conj(zt[j])
                 w[i] = acc
         r = 1 - r
         ts = t_sw
@@ -327,6 +349,16 @@ def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, T, shift, sa
             _state(w, V[r], Xeq[r], X)
             status = MAX_SWITCHES if n_switches >= max_switches else BUFFER_FULL
             return status, ts, r, True, n_switches, n_rec, n_window, t_first, t_last
+
+
+@njit(cache=True, nogil=True)
+def _never_switches(z, gc, geq, s):
+    """In a region where no coefficient grows, |g - geq| can never exceed its present
+    bound sum|gc z|: if that is below s*geq, the switching function keeps its sign."""
+    acc = 0.0
+    for j in range(z.shape[0]):
+        acc += abs(gc[0, j] * z[j])
+    return acc < 0.5 * s * geq
 
 
 @njit(cache=True, nogil=True)
@@ -352,7 +384,7 @@ def _extremum(za, mu, gc, geq, s, h, F1a, F1b, zt):
 
 @njit(cache=True, nogil=True)
 def advance_batch(X, t, r, surf, status, nsw, nwin, tfirst, tlast, t_end, count_from,
-                  mu, V, Vinv, Xeq, gc, geq, T, shift, same, step, P, vnorm, bound,
+                  mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same, step, P, vnorm, bound,
                   max_switches, idx):
     """advance() for the trajectories idx of a batch, in place; the window counters
     accumulate over calls."""
@@ -368,7 +400,7 @@ def advance_batch(X, t, r, surf, status, nsw, nwin, tfirst, tlast, t_end, count_
         for c in range(m):
             x[c] = X[i, c]
         st, tr, rr, on, ns, _nrec, nw, tf, tl = advance(
-            x, t[i], t_end, r[i], surf[i], mu, V, Vinv, Xeq, gc, geq, T, shift, same,
+            x, t[i], t_end, r[i], surf[i], mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same,
             step, P, vnorm, bound[i], max_switches, nsw[i], count_from, rec_t, rec_X, rec_r)
         for c in range(m):
             X[i, c] = x[c]

@@ -46,16 +46,64 @@ class SwitchedSystem:
     V: np.ndarray        # (2, 2n, 2n) complex eigenvectors (columns)
     Vinv: np.ndarray     # (2, 2n, 2n) complex
     Xeq: np.ndarray      # (2, 2n) real equilibrium of each region's affine flow
-    gvec: np.ndarray     # (2n,) switching function gradient
+    gvec: np.ndarray     # (2n,) switching function g = gvec.X + gconst
     gconst: float
-    gc: np.ndarray       # (2, 2n, 3) complex: g^(k)(t) = geq_r*[k==0] + Re sum gc[r,:,k] z
-    geq: np.ndarray      # (2,) g at the region equilibrium
-    T: np.ndarray        # (2, 2n, 2n) complex: coefficients after leaving region r
-    shift: np.ndarray    # (2, 2n) complex: ... w_new = T[r] @ z + shift[r]
-    same_matrix: bool    # both regions share A (sign forcing): T is the identity
+    geq: np.ndarray      # (2,) g at each region's equilibrium
+    same_matrix: bool    # both regions share A (sign forcing)
     step: float          # sampling step of the switching function
-    P: np.ndarray        # (2, 2n) complex exp(mu*step)
     vnorm: float         # max column norm of V: |X - Xeq| <= vnorm * sum|z|
+    kernel: tuple = ()   # the arrays handed to the compiled kernel, see kernel_arrays()
+
+
+def _pair_order(mu: np.ndarray):
+    """Permutation putting eigenvalues as (upper half-plane ..., their conjugates ...),
+    or None when some eigenvalue is real (then no pairing)."""
+    m = mu.size
+    upper = np.flatnonzero(mu.imag > 0)
+    if 2 * upper.size != m:
+        return None
+    lower = []
+    for j in upper:
+        k = int(np.argmin(np.abs(mu - np.conj(mu[j]))))
+        lower.append(k)
+    order = np.concatenate([upper, lower])
+    return order if np.unique(order).size == m else None
+
+
+def kernel_arrays(mu, V, Vinv, Xeq, gvec, same):
+    """Arrays for the kernel, halved when every eigenvalue has a conjugate partner.
+
+    A real state has coefficients z_{j+n} = conj(z_j) on conjugate pairs, so only the
+    upper half is propagated and sums are ``2 Re(...)`` over it: the weight 2 is folded
+    into ``V`` and the switching coefficients, the conjugate half of the transfer
+    matrix into ``TB`` (``w_new = TA z + TB conj(z) + shift``).
+    """
+    m = mu.shape[1]
+    orders = [_pair_order(mu[r]) for r in range(2)]
+    if all(o is not None for o in orders):
+        half, wt = m // 2, 2.0
+        mu = np.stack([mu[r][o] for r, o in enumerate(orders)])
+        V = np.stack([V[r][:, o] for r, o in enumerate(orders)])
+        for r in range(2):   # make the partners exact conjugates
+            mu[r, half:] = np.conj(mu[r, :half])
+            V[r][:, half:] = np.conj(V[r][:, :half])
+        Vinv = np.linalg.inv(V)
+    else:
+        half, wt = m, 1.0
+    T = np.stack([Vinv[1 - r] @ V[r] for r in range(2)])
+    shift = np.stack([Vinv[1 - r] @ (Xeq[r] - Xeq[1 - r]) for r in range(2)]).astype(complex)
+    TA = np.ascontiguousarray(T[:, :half, :half])
+    TB = (np.ascontiguousarray(T[:, :half, half:]) if half < m
+          else np.zeros((2, half, half), dtype=complex))
+    if same:
+        TA = np.stack([np.eye(half, dtype=complex)] * 2)
+        TB = np.zeros_like(TA)
+    gcv = np.einsum("j,rjk->rk", gvec, V)[:, :half] * wt
+    muh = mu[:, :half]
+    gc = np.ascontiguousarray(np.stack([gcv, gcv * muh, gcv * muh**2], axis=1))
+    return dict(mu=np.ascontiguousarray(muh), V=np.ascontiguousarray(V[:, :, :half] * wt),
+                Vinv=np.ascontiguousarray(Vinv[:, :half, :]), gc=gc, TA=TA, TB=TB,
+                shift=np.ascontiguousarray(shift[:, :half]), weight=wt)
 
 
 def _modal_region(ch: Chain):
@@ -120,20 +168,18 @@ def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
     Vinv = np.linalg.inv(V)
     # Equilibrium of Xdot = A X + b (A is invertible: K is positive definite).
     Xeq = np.stack([-np.linalg.solve(A[r], b[r]) for r in range(2)])
-    gcv = np.einsum("j,rjk->rk", gvec, V)
-    gc = np.stack([gcv, gcv * mu, gcv * mu**2], axis=-1)
     geq = Xeq @ gvec + gconst
-    T = np.stack([Vinv[1 - r] @ V[r] for r in range(2)])
-    if same:
-        T = np.stack([np.eye(2 * n, dtype=complex)] * 2)
-    shift = np.stack([Vinv[1 - r] @ (Xeq[r] - Xeq[1 - r]) for r in range(2)]).astype(complex)
     fastest = float(np.max(np.abs(mu)))
     step = 2 * np.pi / fastest / SAMPLES_PER_PERIOD
-    P = np.exp(mu * step)
     vnorm = float(np.max(np.linalg.norm(V, axis=1)))
+    k = kernel_arrays(mu, V, Vinv, Xeq, gvec, same)
+    # sum over all coefficients of |z| = weight * sum over the kept half
+    kernel = (k["mu"], k["V"], k["Vinv"], np.ascontiguousarray(Xeq), k["gc"],
+              np.ascontiguousarray(geq), k["TA"], k["TB"], k["shift"], same, step,
+              np.ascontiguousarray(np.exp(k["mu"] * step)), vnorm * k["weight"])
     return SwitchedSystem(n=n, A=A, b=b, mu=mu, V=V, Vinv=Vinv, Xeq=Xeq, gvec=gvec,
-                          gconst=float(gconst), gc=np.ascontiguousarray(gc), geq=geq, T=T,
-                          shift=shift, same_matrix=same, step=step, P=P, vnorm=vnorm)
+                          gconst=float(gconst), geq=geq, same_matrix=same, step=step,
+                          vnorm=vnorm, kernel=kernel)
 
 
 def evaluate_segments(sys: SwitchedSystem, t_start, X_start, region, t):

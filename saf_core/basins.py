@@ -16,7 +16,7 @@ import dataclasses
 import math
 import os
 from concurrent.futures import Executor, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,7 +25,8 @@ from ._switched import build_switched_system
 from ._validation import as_positive_scalar
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
-from .simulate import SimulationResult, _kernel_args, default_max_switches
+from .simulate import (SimulationResult, _as_state, _kernel_args, default_max_switches,
+                       modal_amplitudes)
 
 SCHEMES = ("paper", "uniform")
 #: "Near the origin": modal amplitude radius below this fraction of 2 L_1.
@@ -262,14 +263,9 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
         start = x.t[0] + 0.75 * (x.t_final - x.t[0])
         tail = ts[ts >= start]
         freq = np.pi * (tail.size - 1) / (tail[-1] - tail[0]) if tail.size >= 3 else np.nan
-        X = np.concatenate([x.x_final, x.v_final])[None]
-        from .simulate import modal_amplitudes
-
-        A = modal_amplitudes((X[:, :ch.n].T, X[:, ch.n:].T), ch).T
+        A = modal_amplitudes((x.x_final[:, None], x.v_final[:, None]), ch).T
         return int(_labels_from(A, np.array([freq]), A_star, U, ch.omega, amp_rtol,
                                 freq_rtol, other_factor)[0])
-    from .simulate import _as_state, modal_amplitudes
-
     scalar = np.ndim(x) == 1
     xs = _as_state(x, ch.n, "x", batch=True)
     if v is None:
@@ -349,8 +345,7 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(k >= 3, np.pi * (k - 1) / (tlast[idx] - tfirst[idx]), np.nan)
         freq[idx] = f
-        y, yd = ch.to_modal(X[idx, :n].T, X[idx, n:].T)
-        A = np.sqrt(y**2 + (yd / ch.omega[:, None]) ** 2).T
+        A = modal_amplitudes((X[idx, :n].T, X[idx, n:].T), ch).T
         lab = _labels_from(A, f, A_star, U, ch.omega, settings.amp_rtol,
                            settings.freq_rtol, settings.other_factor)
         st = status[idx]
@@ -365,8 +360,7 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
             settled[idx[now_settled]] = True
             stop |= now_settled
         done[idx[stop]] = True
-    y, yd = ch.to_modal(X[:, :n].T, X[:, n:].T)
-    amps = np.sqrt(y**2 + (yd / ch.omega[:, None]) ** 2).T
+    amps = modal_amplitudes((X[:, :n].T, X[:, n:].T), ch).T
     return {"labels": labels, "amplitudes": amps, "frequency": freq, "t_final": t,
             "n_switches": nsw, "settled": settled, "status": status}
 

@@ -10,7 +10,9 @@ Subcommands::
 
 A chain is given either physically (``--masses``/``--stiffnesses``) or by its modal
 ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed with
-:mod:`saf_core.design`).  Bad arguments print one line on stderr and exit with code 2.
+:mod:`saf_core.design`; ``--resonance-tol 0.2`` keeps the designed frequencies well
+apart, which the averaged predictions need).  Bad arguments print one line on stderr
+and exit with code 2.
 """
 from __future__ import annotations
 
@@ -41,6 +43,8 @@ def _add_chain(p, physical=True):
     g.add_argument("--q-tilde", type=_float_or_free, nargs="+", metavar="QT",
                    help="Heaviside ratios q~_1..q~_n, '-' for a free entry")
     g.add_argument("--beta", type=float, default=0.02, help="damping C = beta*K (0.02)")
+    g.add_argument("--resonance-tol", type=float, default=None,
+                   help="designs: keep frequency ratios this far from odd integers")
 
 
 def _add_forcing(p, default=None):
@@ -74,14 +78,20 @@ def _make_chain(args, forcing=None):
     given = [name for name in ("masses", "q", "q_tilde") if getattr(args, name, None)]
     if len(given) != 1:
         raise ValueError(f"give exactly one chain: {CHAIN_HELP}")
-    if args.masses is not None if hasattr(args, "masses") else False:
+    if getattr(args, "masses", None) is not None:
         if args.stiffnesses is None:
             raise ValueError("`stiffnesses` are required with `masses`")
         return saf.Chain(masses=args.masses, stiffnesses=args.stiffnesses, beta=args.beta)
+    options = _design_options(args)
     if args.q:
-        return saf.Chain.from_q(args.q, beta=args.beta)
+        return saf.Chain.from_q(args.q, beta=args.beta, **options)
     eps = forcing.eps if forcing is not None else (args.eps or 0.05)
-    return saf.Chain.from_q_tilde(args.q_tilde, eps=eps, beta=args.beta)
+    return saf.Chain.from_q_tilde(args.q_tilde, eps=eps, beta=args.beta, **options)
+
+
+def _design_options(args):
+    tol = getattr(args, "resonance_tol", None)
+    return {} if tol is None else {"resonance_tol": tol}
 
 
 def _print_chain(ch, out):
@@ -172,12 +182,13 @@ def cmd_sweep(args, out):
     grid = [tuple(p) for p in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T]
     eps = args.eps if args.eps is not None else (0.02 if kind == "sign" else 0.05)
     if kind == "sign":
-        build = QPoint(beta=args.beta, eps=eps)
+        build = QPoint(beta=args.beta, eps=eps, design=_design_options(args))
     else:
         modes = tuple(args.modes) if args.modes else (2, 4)
         if len(modes) != len(axes):
             raise ValueError(f"`modes` must name one mode per --axis, got {modes}")
-        build = QTildePoint(n=args.n, modes=modes, eps=eps, beta=args.beta, x0=args.x0)
+        build = QTildePoint(n=args.n, modes=modes, eps=eps, beta=args.beta, x0=args.x0,
+                            design=_design_options(args))
     study = CodeStudy() if args.study == "code" else BasinStudy(n_ics=args.n_ics,
                                                                 seed=args.seed)
     df = sweep(grid, build, study, n_workers=args.workers, store=args.out,
@@ -219,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--axis", type=float, nargs=3, action="append", required=True,
                    metavar=("START", "STOP", "NUM"), help="one per grid coordinate")
     p.add_argument("--beta", type=float, default=0.02)
+    p.add_argument("--resonance-tol", type=float, default=None,
+                   help="designs: keep frequency ratios this far from odd integers")
     _add_forcing(p, default="sign")
     p.add_argument("--n", type=int, default=4, help="Heaviside: number of masses (4)")
     p.add_argument("--modes", type=int, nargs="+", help="Heaviside: modes of the axes (2 4)")

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _kernel
 from ._switched import SwitchedSystem, build_switched_system, evaluate_segments
-from ._validation import as_finite_scalar, as_positive_scalar
+from ._validation import as_positive_scalar
 from .chain import Chain
 
 #: A trajectory is declared diverged once the size of its state exceeds this many
@@ -166,8 +166,7 @@ def default_max_switches(sys: SwitchedSystem, duration: float) -> int:
 
 
 def _kernel_args(sys: SwitchedSystem):
-    return (sys.mu, sys.V, sys.Vinv, sys.Xeq, sys.gc, sys.geq, sys.T, sys.shift,
-            sys.same_matrix, sys.step, sys.P, sys.vnorm)
+    return sys.kernel
 
 
 def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
@@ -184,7 +183,8 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
         Start and end time.
     t_eval : array_like, optional
         Times (inside ``t_span``, sorted) at which to report the state; by default the
-        start, every switch and the end.
+        start, every switch and the end.  After an early stop (divergence,
+        ``max_switches``) only the times up to ``t_final`` are reported.
     max_switches : int, optional
         Stop with status ``"max_switches"`` after this many switches (Zeno guard).  By
         default a generous guard of ``50*(duration*max|mu|/pi + 1) + 10000``.
@@ -204,7 +204,9 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     the fastest period and each root is refined by Newton's method on the closed form.
     A sign change of ``x_n + x0``/``v_n`` that happens twice inside one sample interval
     is found through the interval's extremum.  A *grazing* contact (the switching
-    function touches zero without changing sign, a double root) is not a switch.
+    function touches zero without changing sign, a double root) is not a switch; when
+    rounding makes an exact tangency look like a crossing, it shows as a pair of
+    switches a few ``1e-8`` apart, and the trajectory is the same to rounding.
 
     *Starting on the surface.*  The side is chosen by the time derivative of the
     switching function summed over both sides' flows (then the second derivative;
@@ -278,11 +280,8 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
         times = np.append(seg_t, t)
         states = np.vstack([seg_X, X])
     else:
-        times = t_eval
-        states = evaluate_segments(sys, seg_t, seg_X, seg_r, t_eval)
-        if status_name != "finished":
-            beyond = t_eval > t
-            states[beyond] = np.nan
+        times = t_eval[t_eval <= t] if status_name != "finished" else t_eval
+        states = evaluate_segments(sys, seg_t, seg_X, seg_r, times)
     return SimulationResult(t=times, x=states[:, :n].T.copy(), v=states[:, n:].T.copy(),
                             t_switch=t_switch, n_switches=int(n_sw), status=status_name,
                             message=message, t_final=float(t), x_final=X[:n].copy(),

@@ -105,3 +105,15 @@ def test_module_and_console_script_entry_points():
     proc = subprocess.run([script, "info", "--q", "3.0"], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and "stability code: US" in proc.stdout
+
+
+def test_resonance_tolerance_reaches_the_designer():
+    code, text = run(["design", "--q", "1.711", "3", "--resonance-tol", "0.2"])
+    assert code == 0
+    masses = [float(v) for v in text.split("masses:")[1].splitlines()[0].split()]
+    stiff = [float(v) for v in text.split("stiffnesses:")[1].splitlines()[0].split()]
+    w = saf.Chain(masses=masses, stiffnesses=stiff, beta=0.02).omega
+    ratios = np.concatenate([w[1:] / w[:-1], w[2:] / w[:-2]])
+    odd = 2 * np.floor((ratios - 1) / 2 + 0.5) + 1
+    assert np.all(np.abs(ratios / odd - 1) >= 0.2 - 1e-9)
+    assert main(["design", "--q", "3", "3", "--resonance-tol", "-1"], out=io.StringIO()) == 2

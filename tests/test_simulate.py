@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy import integrate
 
 import saf_core as saf
@@ -118,6 +120,9 @@ def test_t_eval_agrees_with_switch_output():
     res = simulate(ch, forcing, [0.1, 0.05], [0.0, 0.2], (0.0, 30.0), t_eval=full.t)
     np.testing.assert_allclose(res.x, full.x, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.v, full.v, rtol=0, atol=1e-12)
+    frame = res.to_frame()
+    assert list(frame.columns) == ["t", "x1", "x2", "v1", "v2"]
+    np.testing.assert_array_equal(frame["v2"], res.v[1])
 
 
 def test_start_on_heaviside_surface_at_rest_goes_to_the_side_of_the_acceleration():
@@ -228,3 +233,109 @@ def test_state_at_outside_the_run_is_an_error():
     res = simulate(CHAINS[2], FORCINGS["sign"], [0.1, 0.0], [0.0, 0.0], (0.0, 10.0))
     with pytest.raises(ValueError, match="`t`"):
         res.state_at([11.0])
+
+
+def test_decay_outside_the_heaviside_region_is_the_damped_oscillator():
+    """x0 < 0 and a small start: the state never reaches x = -x0, so the whole run is
+    the free damped oscillator (closed form written out here), however long."""
+    beta, w = 0.02, 1.0
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=beta)
+    forcing = saf.HeavisideForcing(eps=0.03, x0=-0.03)
+    zeta = beta * w / 2
+    wd = w * np.sqrt(1 - zeta**2)
+    x0, v0 = 0.01, 0.0
+    for T in (50.0, 1e7):
+        res = simulate(ch, forcing, [x0], [v0], (0.0, T), t_eval=[T])
+        x = np.exp(-zeta * w * T) * (x0 * np.cos(wd * T) + (v0 + zeta * w * x0) / wd *
+                                     np.sin(wd * T))
+        assert res.n_switches == 0
+        assert abs(res.x[0, 0] - x) <= 1e-12 * abs(x0)
+
+
+def test_grazing_contact_changes_nothing():
+    """eps = beta*omega^2 makes the Heaviside region undamped: x = (v0/w) sin(wt) stays
+    inside and, for v0 = w*x0, touches x = -x0 tangentially once per period."""
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.02)
+    forcing = saf.HeavisideForcing(eps=0.02, x0=0.03)
+    T = 2 * np.pi * 10 + 1.0
+    for v0 in (0.03 * (1 - 1e-9), 0.03, 0.03 * (1 + 1e-9)):
+        res = simulate(ch, forcing, [0.0], [v0], (0.0, T))
+        assert res.n_switches % 2 == 0
+        assert abs(res.x_final[0] - v0 * np.sin(T)) < 1e-12
+        assert abs(res.v_final[0] - v0 * np.cos(T)) < 1e-12
+    assert simulate(ch, forcing, [0.0], [0.03 * (1 - 1e-9)], (0.0, T)).n_switches == 0
+
+
+@pytest.mark.parametrize("kind", ["sign", "heaviside"])
+def test_restart_on_the_surface_continues_the_same_trajectory(kind):
+    """Restarting exactly at a switch (a start on the switching surface) reproduces the
+    rest of the run: the side chosen on the surface is the one the flow crosses to."""
+    ch, forcing = CHAINS[3], FORCINGS[kind]
+    x0, v0 = np.array([0.1, -0.05, 0.2]), np.array([0.0, 0.1, -0.1])
+    full = simulate(ch, forcing, x0, v0, (0.0, 80.0))
+    k = full.n_switches // 2
+    ts = full.t_switch[k]
+    xs, vs = full.state_at([ts])
+    if kind == "sign":
+        vs[-1] = 0.0
+    else:
+        xs[-1] = -forcing.x0
+    rest = simulate(ch, forcing, xs[:, 0], vs[:, 0], (ts, 80.0))
+    np.testing.assert_allclose(rest.t_switch, full.t_switch[k + 1:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rest.x_final, full.x_final, atol=1e-10)
+    np.testing.assert_allclose(rest.v_final, full.v_final, atol=1e-10)
+
+
+def test_strong_heaviside_forcing_with_real_eigenvalues():
+    """eps large enough that the energy-supplying region has real (non-oscillatory)
+    eigenvalues: the closed form without conjugate pairs, still equal to solve_ivp."""
+    ch = saf.Chain(masses=[1.0, 0.5], stiffnesses=[1.0, 0.8], beta=0.02)
+    forcing = saf.HeavisideForcing(eps=1.5, x0=0.03)
+    x0, v0 = np.array([-0.2, -0.3]), np.array([0.0, 0.1])
+    res = simulate(ch, forcing, x0, v0, (0.0, 3.0))
+    X_ref, switches = reference(ch, forcing, x0, v0, (0.0, 3.0))
+    assert res.n_switches == switches.size == 1
+    X = np.concatenate([res.x_final, res.v_final])
+    assert np.max(np.abs(X - X_ref)) <= 1e-8 * np.max(np.abs(X_ref))
+
+
+@pytest.mark.parametrize("q_tilde, bound", [(2.0, 0.3), (2.5, None)])
+def test_heaviside_from_q_tilde_two_grows_until_the_bound(q_tilde, bound):
+    """q~ = 2 grows linearly (eq. 18: dA/dt -> 2 beta omega^2 x0/pi), q~ > 2 exponentially;
+    both end as "diverged" at the bound, with a finite state."""
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.02)
+    forcing = saf.HeavisideForcing(eps=0.02 * q_tilde, x0=0.03)
+    res = simulate(ch, forcing, [0.05], [0.0], (0.0, 1e5), divergence_bound=bound)
+    assert res.status == "diverged" and res.t_final < 1e5
+    assert np.all(np.isfinite(res.x_final)) and np.all(np.isfinite(res.v_final))
+
+
+@pytest.mark.filterwarnings("ignore::saf_core.AveragingValidityWarning")
+@pytest.mark.parametrize("kind", ["sign", "heaviside"])
+def test_overdamped_mode_uses_real_eigenvalues(kind):
+    ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.6)
+    assert ch.damping_ratios[1] > 1
+    x0, v0 = np.array([0.1, 0.05]), np.array([0.0, 0.2])
+    res = simulate(ch, FORCINGS[kind], x0, v0, (0.0, 30.0))
+    X_ref, switches = reference(ch, FORCINGS[kind], x0, v0, (0.0, 30.0))
+    assert res.n_switches == switches.size
+    X = np.concatenate([res.x_final, res.v_final])
+    assert np.max(np.abs(X - X_ref)) <= 1e-8 * np.max(np.abs(X_ref))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 3), kind=st.sampled_from(["sign", "heaviside"]),
+       seed=st.integers(0, 10_000))
+def test_random_chains_agree_with_solve_ivp(n, kind, seed):
+    rng = np.random.default_rng(seed)
+    try:
+        ch = saf.Chain(masses=rng.uniform(0.2, 2.0, n), stiffnesses=rng.uniform(0.2, 2.0, n),
+                       beta=0.02)
+    except ValueError:       # (nearly) repeated frequencies: not a valid chain
+        return
+    x0, v0 = 0.1 * rng.standard_normal(n), 0.1 * rng.standard_normal(n)
+    res = simulate(ch, FORCINGS[kind], x0, v0, (0.0, 40.0))
+    X_ref, switches = reference(ch, FORCINGS[kind], x0, v0, (0.0, 40.0))
+    assert res.n_switches == switches.size
+    X = np.concatenate([res.x_final, res.v_final])
+    assert np.max(np.abs(X - X_ref)) <= 1e-8 * np.max(np.abs(X_ref))

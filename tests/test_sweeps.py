@@ -121,6 +121,10 @@ def test_dask_local_cluster(tmp_path):
             distributed.Client(cluster) as client:
         df = sweep(POINTS_2DOF, QPoint(), CodeStudy(), executor=client,
                    store=tmp_path / "dask.parquet", progress=False)
+        ch, forcing = QPoint()((1.0,))
+        on_dask = saf.basin_fractions(ch, forcing, n_ics=8, executor=client, progress=False)
+    local = saf.basin_fractions(ch, forcing, n_ics=8, progress=False)
+    np.testing.assert_array_equal(on_dask.labels, local.labels)
     assert df["code"].tolist() == ["SU", "SS", "US"]
     assert read_store(tmp_path / "dask.parquet").shape[0] == 3
 

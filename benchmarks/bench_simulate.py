@@ -1,0 +1,205 @@
+"""Exact simulator, basin study and sweep scaling, each against a baseline timed here.
+
+Rows (``python -m benchmarks bench_simulate``):
+
+* one trajectory (2-DOF, 3-DOF, sign forcing, 1000 time units): exact simulator vs
+  scipy ``solve_ivp`` (DOP853, rtol 1e-12, atol 1e-14) restarted at every switch with
+  the event direction set; both final states compared with a tighter DOP853 run
+  (rtol 2.3e-14, atol 1e-16).  Goal: ratio >= 1000 at equal or better accuracy.
+* the compiled kernel vs the same code run as plain Python (``NUMBA_DISABLE_JIT=1``):
+  the measurement that justifies the numba dependency.
+* a 1000-IC basin study of a 3-DOF chain run for the full 40 slowest decay times
+  (no early stop), on this machine's cores; baseline: the event-restart solve_ivp
+  cost per unit of simulated time, measured on two short runs and extrapolated.
+  Goal: the whole study in under 5 s.
+* sweep scaling: the same 4-point basin sweep (300 ICs per point, 40 decay times)
+  with 1 and 2 worker processes.  Goal: >= 1.7x.  A control row measures the same
+  2-vs-1 ratio for a plain CPU loop: the machine is shared, and the sweep cannot
+  scale beyond what the control shows.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+from scipy import integrate
+
+import saf_core as saf
+from saf_core.basins import slowest_decay_time
+from saf_core.sweeps import BasinStudy, QPoint, sweep
+
+
+def _event_restart(ch, forcing, X0, t_span, rtol, atol):
+    """solve_ivp restarted at every switch of the sign forcing (direction set)."""
+    n = ch.n
+    minv = 1 / ch.masses
+
+    def rhs(s):
+        def f(t, X):
+            a = -(ch.K @ X[:n] + ch.C @ X[n:])
+            a[-1] += s * forcing.eps
+            return np.concatenate([X[n:], minv * a])
+        return f
+
+    t, t1 = t_span
+    X = np.array(X0, float)
+    s = 1.0 if X[-1] > 0 else -1.0
+    n_sw = 0
+    while True:
+        def event(t, X):
+            return X[2 * n - 1]
+        event.terminal = True
+        event.direction = -s
+        sol = integrate.solve_ivp(rhs(s), (t, t1), X, method="DOP853", rtol=rtol, atol=atol,
+                                  events=event)
+        if sol.status != 1:
+            return sol.y[:, -1], n_sw
+        t, X, s = sol.t_events[0][0], sol.y_events[0][0], -s
+        n_sw += 1
+
+
+def _best_of(fn, repeat):
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def _trajectory_rows():
+    rows = []
+    cases = {
+        "2-DOF": (saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02),
+                  [0.1, 0.05, 0.0, 0.2]),
+        "3-DOF": (saf.Chain.from_q((1.14, 1.19), beta=0.02), [0.1, 0.05, 0.0, 0.0, 0.2, 0.1]),
+    }
+    forcing = saf.SignForcing(0.02)
+    T = 1000.0
+    for label, (ch, X0) in cases.items():
+        n = ch.n
+        saf.simulate(ch, forcing, X0[:n], X0[n:], (0.0, 1.0))      # compile / warm up
+        t_exact, res = _best_of(lambda: saf.simulate(ch, forcing, X0[:n], X0[n:], (0.0, T)), 5)
+        t_base, (X_base, n_base) = _best_of(
+            lambda: _event_restart(ch, forcing, X0, (0.0, T), 1e-12, 1e-14), 1)
+        X_ref, n_ref = _event_restart(ch, forcing, X0, (0.0, T), 2.3e-14, 1e-16)
+        X_exact = np.concatenate([res.x_final, res.v_final])
+        scale = np.max(np.abs(X_ref))
+        err_exact = np.max(np.abs(X_exact - X_ref)) / scale
+        err_base = np.max(np.abs(X_base - X_ref)) / scale
+        ratio = t_base / t_exact
+        rows.append(dict(
+            name=f"trajectory {label} exact vs solve_ivp", value=t_exact, baseline=t_base,
+            ratio=ratio,
+            note=(f"{ratio:7.0f}x  exact {t_exact * 1e3:.2f} ms vs solve_ivp {t_base:.2f} s, "
+                  f"{res.n_switches} switches (ref {n_ref}); rel. error vs tighter DOP853: "
+                  f"exact {err_exact:.1e}, solve_ivp {err_base:.1e} (goal >= 1000x)")))
+    return rows
+
+
+_PY_SNIPPET = """
+import time, saf_core as saf
+ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
+t0 = time.perf_counter()
+res = saf.simulate(ch, saf.SignForcing(0.02), [0.1, 0.05], [0.0, 0.2], (0.0, 1000.0))
+print(time.perf_counter() - t0, res.n_switches)
+"""
+
+
+def _jit_row():
+    ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
+    F = saf.SignForcing(0.02)
+    saf.simulate(ch, F, [0.1, 0.05], [0.0, 0.2], (0.0, 1.0))
+    t_jit, _ = _best_of(lambda: saf.simulate(ch, F, [0.1, 0.05], [0.0, 0.2], (0.0, 1000.0)), 5)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", _PY_SNIPPET], capture_output=True, text=True,
+                         env=env, timeout=600, check=True).stdout.split()
+    t_py = float(out[0])
+    ratio = t_py / t_jit
+    return dict(name="kernel numba vs plain Python", value=t_jit, baseline=t_py, ratio=ratio,
+                note=f"{ratio:7.0f}x  compiled {t_jit * 1e3:.2f} ms vs NUMBA_DISABLE_JIT "
+                     f"{t_py:.2f} s ({out[1]} switches, 2-DOF, 1000 time units)")
+
+
+def _basin_row():
+    ch = saf.Chain.from_q((1.14, 1.19), beta=0.02)
+    F = saf.SignForcing(0.02)
+    saf.basin_fractions(ch, F, n_ics=4, progress=False, t_max=1.0)     # warm up
+    t0 = time.perf_counter()
+    bf = saf.basin_fractions(ch, F, n_ics=1000, seed=0, settle=False, t_max=40.0,
+                             progress=False)
+    t_study = time.perf_counter() - t0
+    tau = slowest_decay_time(ch)
+    # baseline: event-restart solve_ivp on two of the same initial conditions, 2 decay
+    # times each, scaled to 1000 ICs x 40 decay times
+    ics = bf.initial
+    t0 = time.perf_counter()
+    for i in (0, 999):
+        _event_restart(ch, F, np.concatenate([ics.x[i], ics.v[i]]), (0.0, 2 * tau),
+                       1e-12, 1e-14)
+    t_base = (time.perf_counter() - t0) / 2 * 1000 * 20
+    fr = ", ".join(f"{k}: {bf.fractions[k]:.3f}" for k in sorted(bf.fractions))
+    return dict(
+        name="basin study 1000 ICs 3-DOF, 40 decay times", value=1000 / t_study,
+        baseline=t_base, ratio=t_base / t_study,
+        note=(f"{t_study:.2f} s = {1000 / t_study:.0f} ICs/s on {os.cpu_count()} cores, "
+              f"{bf.n_switches.sum() / 1e6:.1f}M switches, fractions {{{fr}}}; "
+              f"solve_ivp extrapolated {t_base / 3600:.1f} h ({t_base / t_study:.0f}x); "
+              "goal < 5 s"))
+
+
+def _burn(n):
+    acc = 0
+    for i in range(n):
+        acc += i * i
+    return acc
+
+
+def _control_row():
+    """How much parallelism the (shared) machine offers right now: the same 2-vs-1
+    process comparison on a pure CPU loop.  Read the sweep scaling against it."""
+    times = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(_burn, [4_000_000] * 4))
+        times[workers] = time.perf_counter() - t0
+    ratio = times[1] / times[2]
+    return dict(name="control: CPU loop, 2 processes vs 1", value=times[2],
+                baseline=times[1], ratio=ratio,
+                note=f"{ratio:5.2f}x  (the machine's free parallelism during this run)")
+
+
+def _sweep_row():
+    # points of similar cost, so that two workers can share them evenly
+    points = [(1.14, 1.19), (1.0, 1.2), (1.2, 1.0), (1.1, 1.1)]
+    study = BasinStudy(n_ics=300, options={"settle": False, "t_max": 40.0})
+    build = QPoint(beta=0.02, eps=0.02)
+    times = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            sweep(points, build, study, executor=pool, store=None, progress=False)
+        times[workers] = time.perf_counter() - t0
+    ratio = times[1] / times[2]
+    return dict(name="sweep 4 points, 2 workers vs 1", value=times[2], baseline=times[1],
+                ratio=ratio, note=f"{ratio:5.2f}x  1 worker {times[1]:.2f} s, 2 workers "
+                                  f"{times[2]:.2f} s (goal >= 1.7x)")
+
+
+def run():
+    rows = _trajectory_rows()
+    rows.append(_jit_row())
+    rows.append(_basin_row())
+    rows.append(_sweep_row())
+    rows.append(_control_row())
+    return rows
+
+
+if __name__ == "__main__":
+    for row in run():
+        print(f"{row['name']:<48} {row['note']}")
