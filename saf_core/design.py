@@ -42,6 +42,7 @@ that passes an explicit check on the finished :class:`Chain` is returned.
 """
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -436,6 +437,34 @@ def _no_admissible_chain(argument, targets, n, ratio_bound, tol, extra, candidat
     )
 
 
+def _memoized(design):
+    """Cache designs by their (hashable) arguments; each call still returns a new Chain.
+
+    A design costs 0.2-2 s and notebooks ask for the same parameter points again and
+    again; the cache holds only the numbers, so callers cannot alias each other's chains.
+    """
+    @functools.lru_cache(maxsize=256)
+    def cached(targets, options):
+        chain = design(list(targets), **dict(options))
+        return chain.masses.copy(), chain.stiffnesses.copy(), chain.beta
+
+    @functools.wraps(design)
+    def wrapper(targets, **options):
+        try:
+            values = np.asarray(targets, dtype=object)
+            if values.ndim != 1:
+                raise ValueError
+            key = (tuple(None if t is None else float(t) for t in values), tuple(sorted(options.items())))
+            hash(key)
+        except (TypeError, ValueError):
+            return design(targets, **options)  # let the design report the bad argument
+        masses, stiffnesses, beta = cached(*key)
+        return Chain(masses, stiffnesses, beta)
+
+    wrapper.cache_clear = cached.cache_clear
+    return wrapper
+
+
 def _widest_margin(design, targets, resonance_tol, options):
     """Run ``design`` with ``resonance_tol``, or with the widest preferred margin that works."""
     if resonance_tol is not None:
@@ -449,6 +478,7 @@ def _widest_margin(design, targets, resonance_tol, options):
     raise error
 
 
+@_memoized
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
                  ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None,
                  n_starts=12, seed=0) -> Chain:
@@ -599,6 +629,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     return chain
 
 
+@_memoized
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
                        ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None,
                        n_starts=12, seed=0) -> Chain:

@@ -324,3 +324,11 @@ def test_heaviside_designs_avoid_even_harmonics_too(free):
     ch = saf.design_for_q_tilde([None, free[0], None, free[1]], eps=0.05, beta=BETA)
     assert integer_margin(ch, 1) >= 0.02
     assert ch.frequency_ratio_resonances(0.02, harmonics="all") == []
+
+
+def test_repeated_designs_are_cached_but_never_shared():
+    first = saf.design_for_q([0.6, 0.3], beta=BETA)
+    first.masses[:] = 99.0  # a caller scribbling on its own chain
+    second = saf.design_for_q((0.6, 0.3), beta=BETA)
+    assert second is not first and np.all(second.masses < 99.0)
+    assert np.allclose(q_of(second), [0.6, 0.3], rtol=1e-10)
