@@ -80,6 +80,8 @@ class Chain:
         m = as_positive_vector(self.masses, "masses")
         k = as_positive_vector(self.stiffnesses, "stiffnesses", length=m.size)
         beta = as_positive_scalar(self.beta, "beta")
+        m, k = m.copy(), k.copy()
+        m.flags.writeable = k.flags.writeable = False  # a frozen chain: modal data stay valid
         object.__setattr__(self, "masses", m)
         object.__setattr__(self, "stiffnesses", k)
         object.__setattr__(self, "beta", beta)

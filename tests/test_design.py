@@ -328,7 +328,8 @@ def test_heaviside_designs_avoid_even_harmonics_too(free):
 
 def test_repeated_designs_are_cached_but_never_shared():
     first = saf.design_for_q([0.6, 0.3], beta=BETA)
-    first.masses[:] = 99.0  # a caller scribbling on its own chain
+    with pytest.raises(ValueError, match="read-only"):
+        first.masses[:] = 99.0  # a frozen chain keeps its modal data valid
     second = saf.design_for_q((0.6, 0.3), beta=BETA)
-    assert second is not first and np.all(second.masses < 99.0)
+    assert second is not first and not np.shares_memory(first.masses, second.masses)
     assert np.allclose(q_of(second), [0.6, 0.3], rtol=1e-10)
