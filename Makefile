@@ -32,9 +32,10 @@ test: $(STAMP) $(NODE_STAMP)
 book: $(STAMP) $(NODE_STAMP)
 	$(PY) tools/build_book.py --fidelity $(FIDELITY)
 
-# Run the notebooks interactively.
+# Run the notebooks interactively (as root, e.g. in a container, Jupyter needs --allow-root).
+LAB_ARGS ?= $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab --notebook-dir=book
+	$(VENV)/bin/jupyter lab --notebook-dir=book $(LAB_ARGS)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks

@@ -6,9 +6,12 @@ parts:
     numbered: true
     chapters:
       - file: book/01_overview
+      - file: book/02_sdof_sign
       - file: book/03_two_dof
       - file: book/04_three_dof
+      - file: book/05_heaviside_4dof
       - file: book/06_appendices
+      - file: book/07_beyond
   - caption: Reference
     chapters:
       - file: book/reproduction_status

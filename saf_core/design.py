@@ -13,9 +13,11 @@ Admissible means
 * every ratio ``m_i/m_1`` and ``k_i/k_1`` lies in ``[1/ratio_bound, ratio_bound]``;
 * no internal resonance: no frequency ratio ``omega_j/omega_i`` lies within
   ``resonance_tol`` (relative) of an odd integer -- the square-wave sign forcing has
-  odd harmonics, and ratio 1 (repeated frequencies) is excluded the same way; for
-  :func:`design_for_q_tilde` of every integer, since the offset ``x0`` gives the
-  Heaviside force even harmonics too;
+  odd harmonics, and ratio 1 (repeated frequencies) is excluded the same way -- and
+  by default of any integer: the offset ``x0`` gives the Heaviside force even
+  harmonics, and a mixed-mode orbit's switching times mix the modes' harmonics, so a
+  2:1 ratio can phase-lock a sign-forced chain too (seen in simulation at
+  ``omega_2/omega_1 = 2.0``);
 * every mode lightly damped, ``beta*omega_i/2 <= LIGHT_DAMPING_LIMIT`` (the
   assumption behind the averaging of eq. 2), so :class:`~saf_core.chain.Chain`
   issues no warning.  Scaling all masses lowers every frequency and changes neither
@@ -58,10 +60,14 @@ from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain, stiffne
 DEFAULT_RATIO_BOUND = 1e3
 #: Default relative distance a frequency ratio must keep from every odd integer.
 DEFAULT_RESONANCE_TOL = 0.02
-#: Margins tried in turn when ``resonance_tol`` is left at ``None``: the widest one that
-#: admits a chain wins.  A 2 % margin still allows e.g. omega_3/omega_2 = 1.045, where the
-#: simulated chain phase-locks two modes that averaging treats as independent.
-PREFERRED_RESONANCE_MARGINS = (0.2, 0.15, 0.1, 0.05, DEFAULT_RESONANCE_TOL)
+#: ``(margin, harmonics)`` tried in turn when ``resonance_tol`` is left at ``None``: the
+#: first that admits a chain wins.  A 2 % margin from odd integers still allows e.g.
+#: omega_3/omega_2 = 1.045 or omega_2/omega_1 = 2.0, where the simulated chain
+#: phase-locks modes that averaging treats as independent (the switching mixes all
+#: harmonics of a mixed-mode orbit), so every integer ratio is avoided first; the
+#: required minimum (2 % from odd integers) comes last.
+PREFERRED_RESONANCE_MARGINS = ((0.2, "all"), (0.15, "all"), (0.1, "all"), (0.05, "all"),
+                               (DEFAULT_RESONANCE_TOL, "all"), (DEFAULT_RESONANCE_TOL, "odd"))
 #: Default cap on the ``q~`` entries left free in :func:`design_for_q_tilde`; a clear
 #: margin below 1, where the trivial solution of that mode turns unstable (Table 3).
 DEFAULT_FREE_MAX = 0.9
@@ -465,14 +471,14 @@ def _memoized(design):
     return wrapper
 
 
-def _widest_margin(design, targets, resonance_tol, options):
-    """Run ``design`` with ``resonance_tol``, or with the widest preferred margin that works."""
-    if resonance_tol is not None:
-        return design(targets, resonance_tol=resonance_tol, **options)
+def _widest_margin(design, targets, options, allowed=("all", "odd")):
+    """Run ``design`` with the first preferred ``(resonance_tol, harmonics)`` that works."""
     error = None
-    for margin in PREFERRED_RESONANCE_MARGINS:
+    for margin, harmonics in PREFERRED_RESONANCE_MARGINS:
+        if harmonics not in allowed:
+            continue
         try:
-            return design(targets, resonance_tol=margin, **options)
+            return design(targets, resonance_tol=margin, harmonics=harmonics, **options)
         except DesignError as exc:
             error = exc
     raise error
@@ -480,7 +486,7 @@ def _widest_margin(design, targets, resonance_tol, options):
 
 @_memoized
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
-                 ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None,
+                 ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="odd",
                  n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose sign-forcing ratios ``q`` equal the targets.
 
@@ -509,8 +515,12 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         Every ``m_i/m_1`` and ``k_i/k_1`` must lie in ``[1/ratio_bound, ratio_bound]``.
     resonance_tol : float, optional
         No ``omega_j/omega_i`` may lie within this relative distance of an odd integer
-        (including 1, i.e. nearly repeated frequencies).  By default the widest of
-        ``PREFERRED_RESONANCE_MARGINS`` (20 % down to the required 2 %) that admits a chain.
+        (including 1, i.e. nearly repeated frequencies).  By default the first entry of
+        ``PREFERRED_RESONANCE_MARGINS`` that admits a chain: 20 % down to 2 % from every
+        integer, then the required minimum, 2 % from odd integers.
+    harmonics : {"odd", "all"}
+        With an explicit ``resonance_tol``: avoid odd integer ratios only (the minimum)
+        or every integer ratio.
     n_starts : int, optional
         Number of deterministic starts of the search (the first is the uniform chain).
     seed : int, optional
@@ -553,9 +563,11 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     ([1.067, 0.422], 1.0)
     """
     if resonance_tol is None:
-        return _widest_margin(design_for_q, q, None, dict(
+        return _widest_margin(design_for_q, q, dict(
             beta=beta, mass_scale=mass_scale, stiffness_scale=stiffness_scale, omega1=omega1,
             ratio_bound=ratio_bound, n_starts=n_starts, seed=seed))
+    if harmonics not in ("odd", "all"):
+        raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
     targets = as_positive_vector(q, "q")
     beta = as_positive_scalar(beta, "beta")
     if mass_scale is not None:
@@ -597,6 +609,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         cap_idx=np.zeros(0, int), log_cap=0.0,
         ratio_idx=np.arange(2 * n - 2), log_ratio_bound=log_bound, resonance_tol=tol,
         damping_row=damping_row, damping_offset=damping_offset, log_omega_max=log_omega_max,
+        harmonics=harmonics,
     )
 
     def build(u):
@@ -631,7 +644,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
 
 @_memoized
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
-                       ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None,
+                       ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="all",
                        n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose Heaviside ratios ``q~`` equal the targets.
 
@@ -658,8 +671,8 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
         kept, and light damping then becomes a constraint on the design.
     free_max : float, optional
         Upper bound of the free entries, default 0.9 (a margin below 1).
-    ratio_bound, resonance_tol, n_starts, seed
-        As in :func:`design_for_q`.
+    ratio_bound, resonance_tol, harmonics, n_starts, seed
+        As in :func:`design_for_q`; the default keeps every integer ratio at a distance.
 
     Returns
     -------
@@ -690,9 +703,11 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     ([1.55, 1.55], True)
     """
     if resonance_tol is None:
-        return _widest_margin(design_for_q_tilde, q_tilde, None, dict(
+        return _widest_margin(design_for_q_tilde, q_tilde, dict(
             eps=eps, beta=beta, mass_scale=mass_scale, free_max=free_max,
-            ratio_bound=ratio_bound, n_starts=n_starts, seed=seed))
+            ratio_bound=ratio_bound, n_starts=n_starts, seed=seed), allowed=("all",))
+    if harmonics not in ("odd", "all"):
+        raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
     targets = _as_targets_with_free(q_tilde, "q_tilde")
     eps = as_positive_scalar(eps, "eps")
     beta = as_positive_scalar(beta, "beta")
@@ -722,7 +737,7 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
         damping_offset=0.0 if mass_scale is None else -0.5 * math.log(mass_scale),
         log_omega_max=math.inf if mass_scale is None
         else math.log(2 * LIGHT_DAMPING_LIMIT / beta),
-        harmonics="all",
+        harmonics=harmonics,
     )
 
     def prepare(u):

@@ -80,7 +80,8 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
     Returns
     -------
     ipywidgets.VBox
-        Slider on top of the frame stack; ``.children == (slider, stack)``.
+        Slider on top of the frame stack; ``.children == (slider, stack)`` and
+        ``.links`` holds the browser-side link between them.
 
     Examples
     --------
@@ -110,8 +111,9 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
         index=initial, description=description, continuous_update=True,
         layout=widgets.Layout(width="28em"), style={"description_width": "initial"})
     stack.selected_index = initial
-    widgets.jslink((slider, "index"), (stack, "selected_index"))
-    return widgets.VBox([slider, stack])
+    box = widgets.VBox([slider, stack])
+    box.links = [widgets.jslink((slider, "index"), (stack, "selected_index"))]
+    return box
 
 
 def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
@@ -125,7 +127,8 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
     Returns
     -------
     ipywidgets.VBox
-        ``.children == (slider1, slider2, outer_stack)``.
+        ``.children == (slider1, slider2, outer_stack)``; ``.links`` holds the
+        browser-side links (one per row, then the outer one).
 
     Examples
     --------
@@ -156,15 +159,17 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
             options=list(zip(_labels(vals, fmt), range(len(vals)))), index=start,
             description=desc, layout=widgets.Layout(width="28em"),
             style={"description_width": "initial"}))
-    rows = []
+    rows, links = [], []
     for v1 in values1:
         row = _stack([figure_png(draw(v1, v2), dpi) for v2 in values2])
         row.selected_index = j0
-        widgets.jslink((sliders[1], "index"), (row, "selected_index"))
+        links.append(widgets.jslink((sliders[1], "index"), (row, "selected_index")))
         rows.append(row)
     outer = widgets.Stack(rows, selected_index=i0)
-    widgets.jslink((sliders[0], "index"), (outer, "selected_index"))
-    return widgets.VBox([sliders[0], sliders[1], outer])
+    links.append(widgets.jslink((sliders[0], "index"), (outer, "selected_index")))
+    box = widgets.VBox([sliders[0], sliders[1], outer])
+    box.links = links
+    return box
 
 
 # -- Fig 1: the model -------------------------------------------------------------

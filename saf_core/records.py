@@ -63,7 +63,7 @@ def _plain(value):
 
 def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
            stderr=None, n: int | None = None, item: str = "", paper=None,
-           display: bool = False, note: str = ""):
+           check: bool = True, display: bool = False, note: str = ""):
     """Record a reproduced quantity for the prose (glue) and for the regression test.
 
     Parameters
@@ -86,6 +86,9 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
         book's reproduction-status page.
     paper : optional
         The value the paper states for it, if it states one.
+    check : bool
+        ``False`` for values shown in the prose but not held to a reference (e.g. numbers
+        that depend on which of many admissible chains the inverse design returns).
     display : bool
         Passed to ``myst_nb.glue``: whether the glued value also shows in the cell output.
     note : str
@@ -130,6 +133,8 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
         entry["item"] = str(item)
     if paper is not None:
         entry["paper"] = _plain(paper)
+    if not check:
+        entry["check"] = False
     if note:
         entry["note"] = note
 
@@ -142,8 +147,15 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
         tmp.replace(path)
-    _glue(name, value, display)
+    _glue(name, _for_prose(entry["value"]), display)
     return value
+
+
+def _for_prose(plain):
+    """What the prose shows: Python scalars as they are, lists as short comma-separated text."""
+    if isinstance(plain, list):
+        return ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in plain)
+    return plain
 
 
 def _glue(name, value, display):

@@ -77,3 +77,35 @@ def test_compare_detects_each_kind_of_difference():
     assert compare_entry({"value": 0.56, "stderr": 0.01}, ref) is None
     assert compare_entry({"value": 0.58, "stderr": 0.01}, ref) is not None
     assert compare_records({}, {"x": {"value": 1}}) == ["x: not recorded"]
+
+
+def test_no_warnings_in_notebook_outputs(book):
+    # A warning printed by saf_core while a chapter runs ends up on the page.
+    import nbformat
+
+    found = []
+    for stem in chapter_notebooks():
+        nb = nbformat.read(book.root / "_build" / "staging" / "book" / f"{stem}.ipynb", as_version=4)
+        for cell in nb.cells:
+            for out in cell.get("outputs", []):
+                if out.get("output_type") == "stream" and out.get("name") == "stderr":
+                    found.append((stem, out["text"].strip().splitlines()[0][:200]))
+    assert found == []
+
+
+def test_book_structure(book):
+    """Numbered chapters and figures, notebook downloads, the API and bibliography pages."""
+    captions = {}
+    for number, stem in enumerate(chapter_notebooks(), start=1):
+        html = (book.html / "book" / f"{stem}.html").read_text()
+        assert f'<h1><span class="section-number">{number}. </span>' in html, f"{stem} is not chapter {number}"
+        assert f"../_sources/book/{stem}.ipynb" in html, f"{stem}: no notebook download link"
+        assert (book.html / "_sources" / "book" / f"{stem}.ipynb").exists()
+        captions[stem] = len(re.findall(r'<span class="caption-number">Fig\. \d+\.\d+ </span>', html))
+    assert all(n >= 1 for n in captions.values()) and sum(captions.values()) >= 15, captions
+    api = (book.html / "book" / "api.html").read_text()
+    for name in ("saf_core.chain.Chain", "saf_core.slowflow.SlowFlow", "saf_core.critical.stability_code",
+                 "saf_core.records.record", "saf_core.plotting.frame_slider"):
+        assert f'id="{name}"' in api, name
+    bib = (book.html / "book" / "bibliography.html").read_text()
+    assert "Choudhury" in bib and "Self-excited oscillations in multi-degree-of-freedom systems" in bib

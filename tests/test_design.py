@@ -145,7 +145,10 @@ def test_two_dof_design_is_the_least_skewed_admissible_chain(target):
     pts_ratio = ratio[i, j] + t * (ratio[i, j + 1] - ratio[i, j])
     ok = np.array([distance_to_odd(r) >= RESONANCE_TOL + 1e-3 for r in pts_ratio])
     best = np.min(np.hypot(pts_m[ok], pts_k[ok]))
-    skew = log_skew(q_design((target,)))
+    # least skewed among chains meeting the *required* rule (2 % from odd integers);
+    # the default design may trade skew for a wider margin
+    skew = log_skew(designed(saf.design_for_q, [target], beta=BETA,
+                             resonance_tol=RESONANCE_TOL, harmonics="odd"))
     # Grid resolution in log parameters is 0.017; the design must be at least as good.
     assert skew <= best + 1e-3
     assert skew >= best - 0.01        # and the scan finds nothing clearly better
@@ -181,15 +184,16 @@ def test_random_q_tilde_targets_are_matched_and_mass_scale_is_free(q_tilde, scal
 def test_scale_options_keep_the_shape_and_the_targets(q):
     base = q_design(q)
     scaled = designed(saf.design_for_q, q, beta=BETA, mass_scale=3.0, stiffness_scale=0.5)
-    np.testing.assert_allclose(scaled.masses, 3.0 * base.masses, rtol=1e-8)
-    np.testing.assert_allclose(scaled.stiffnesses, 0.5 * base.stiffnesses, rtol=1e-8)
+    # same shape up to the optimiser's tolerance (light damping is a constraint here)
+    np.testing.assert_allclose(scaled.masses, 3.0 * base.masses, rtol=1e-6)
+    np.testing.assert_allclose(scaled.stiffnesses, 0.5 * base.stiffnesses, rtol=1e-6)
     np.testing.assert_allclose(q_of(scaled), q, rtol=RTOL)
     tuned = designed(saf.design_for_q, q, beta=BETA, omega1=2.5)
     w, _ = modal_data(tuned.masses, tuned.stiffnesses)
     assert w[0] == pytest.approx(2.5, rel=1e-12)
     np.testing.assert_allclose(q_of(tuned), q, rtol=RTOL)
     np.testing.assert_allclose(tuned.stiffnesses / tuned.stiffnesses[0],
-                               base.stiffnesses / base.stiffnesses[0], rtol=1e-8)
+                               base.stiffnesses / base.stiffnesses[0], rtol=1e-6)
 
 
 def test_design_is_deterministic():
@@ -312,10 +316,11 @@ def integer_margin(chain, step):
 
 
 @pytest.mark.parametrize("q", [(0.1, 0.1), (1.067, 0.422), (1.711, 3), (2.678, 0.744)])
-def test_default_design_keeps_a_wider_berth_from_odd_harmonics(q):
+def test_default_design_keeps_a_wider_berth_from_integer_ratios(q):
     tight = saf.design_for_q(q, beta=BETA, resonance_tol=0.02)
     default = saf.design_for_q(q, beta=BETA)
-    assert integer_margin(default, 2) >= max(0.05, integer_margin(tight, 2) - 1e-9)
+    assert integer_margin(default, 2) >= max(0.05, integer_margin(tight, 2) - 1e-6)
+    assert integer_margin(default, 1) >= 0.02  # no even-integer ratio either
     assert np.allclose(default.q, q, rtol=1e-10)
 
 

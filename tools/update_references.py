@@ -22,6 +22,8 @@ sys.path.insert(0, str(REPO))
 def reference_from(entries: dict) -> dict:
     out = {}
     for name, entry in sorted(entries.items()):
+        if entry.get("check") is False:
+            continue  # shown in the prose only
         ref = {k: v for k, v in entry.items() if k in ("value", "kind", "tol", "stderr", "n", "item")}
         if "paper" in entry:
             ref["value"] = entry["paper"]

@@ -1,0 +1,121 @@
+"""Unit tests of the book helpers: saf_core.records and the static sliders of saf_core.plotting."""
+from __future__ import annotations
+
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from saf_core.plotting import figure_png, frame_grid, frame_slider, plot_chain_schematic  # noqa: E402
+from saf_core.records import (RECORDS_ENV, compare_entry, compare_records, load_records,  # noqa: E402
+                              record, records_frame)
+
+
+@pytest.fixture
+def records_file(tmp_path, monkeypatch):
+    path = tmp_path / "records" / "nb.json"
+    monkeypatch.setenv(RECORDS_ENV, str(path))
+    return path
+
+
+def test_record_writes_plain_json(records_file):
+    record("code", "SSU", item="Table 1", paper="SSU")
+    record("amps", np.array([0.5, np.nan, np.float64(2.0)]), kind="rel", tol=1e-9)
+    record("frac", [0.25, 0.75], kind="stat", tol=4, stderr=np.array([0.1, 0.1]), n=20)
+    record("shown", 3, check=False)
+    data = json.loads(records_file.read_text())
+    assert data["code"] == {"value": "SSU", "kind": "exact", "item": "Table 1", "paper": "SSU"}
+    assert data["amps"]["value"] == [0.5, None, 2.0] and data["amps"]["tol"] == 1e-9
+    assert data["frac"]["stderr"] == [0.1, 0.1] and data["frac"]["n"] == 20
+    assert data["shown"]["check"] is False
+    assert set(load_records(records_file.parent)) == {"nb"}
+
+
+def test_record_returns_value_without_env(monkeypatch):
+    monkeypatch.delenv(RECORDS_ENV, raising=False)
+    assert record("x", 1.5, kind="abs", tol=0.1) == 1.5
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(name="", value=1), "`name`"),
+    (dict(name="x", value=1, kind="close"), "`kind`"),
+    (dict(name="x", value=1.0, kind="rel"), "`tol`"),
+    (dict(name="x", value=1.0, kind="abs", tol=-1), "`tol`"),
+    (dict(name="x", value=1.0, kind="abs", tol=float("nan")), "`tol`"),
+    (dict(name="x", value=0.5, kind="stat", tol=3), "`stderr`"),
+    (dict(name="x", value={"a": 1}), "`value`"),
+])
+def test_record_rejects_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        record(**kwargs)
+
+
+def test_compare_handles_missing_and_undefined_entries():
+    ref = {"value": [1.0, None], "kind": "rel", "tol": 1e-6}
+    assert compare_entry({"value": [1.0, None]}, ref) is None
+    assert compare_entry({"value": [1.0, 2.0]}, ref) is not None   # NaN pattern differs
+    assert compare_entry({"value": [1.0]}, ref) is not None        # shape differs
+    assert compare_records({"a": {"value": 1}}, {"a": {"value": 1}, "b": {"value": 2}}) == ["b: not recorded"]
+
+
+def test_records_frame_compares_with_paper(records_file):
+    record("good", 1.0000001, kind="rel", tol=1e-6, item="Eq 8", paper=1.0)
+    record("bad", 1.1, kind="rel", tol=1e-6, item="Eq 8", paper=1.0)
+    record("unstated", 2.0, kind="rel", tol=1e-6, item="Fig 2")
+    record("untagged", 3.0, kind="rel", tol=1e-6)
+    frame = records_frame(records_file.parent).set_index("quantity")
+    assert frame.loc["good", "agrees"] == "yes" and frame.loc["bad", "agrees"] == "no"
+    assert frame.loc["unstated", "agrees"] == "" and "untagged" not in frame.index
+
+
+def _draw(k):
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.plot([0, 1], [0, k])
+    return fig
+
+
+def test_frame_slider_precomputes_distinct_frames_and_links_in_browser():
+    box = frame_slider([1, 2, 3], _draw, description="k", initial=1)
+    slider, stack = box.children
+    frames = [child.value for child in stack.children]
+    assert len(frames) == 3 and len(set(frames)) == 3 and all(f[:4] == b"\x89PNG" for f in frames)
+    assert slider.index == stack.selected_index == 1
+    (link,) = box.links
+    assert link.source == (slider, "index") and link.target == (stack, "selected_index")
+    # jslink's model lives in the browser's widget manager (no kernel round trip)
+    assert link.get_state()["_model_name"] == "LinkModel"
+
+
+def test_frame_grid_links_every_row():
+    box = frame_grid([1, 2], [3, 4, 5], lambda a, b: _draw(a * b), descriptions=("a", "b"), initial=(1, 2))
+    s1, s2, outer = box.children
+    assert outer.selected_index == 1 and all(row.selected_index == 2 for row in outer.children)
+    *row_links, outer_link = box.links
+    assert outer_link.source == (s1, "index") and outer_link.target == (outer, "selected_index")
+    assert [link.target[0] for link in row_links] == list(outer.children)
+    assert all(link.source == (s2, "index") for link in row_links)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: frame_slider([], _draw), "`values`"),
+    (lambda: frame_slider([1, 2], _draw, initial=2), "`initial`"),
+    (lambda: frame_slider([1.0001, 1.0002], _draw, fmt="{:.2f}"), "`fmt`"),
+    (lambda: frame_grid([1], [], _draw), "`values1` and `values2`"),
+    (lambda: frame_grid([1], [2], _draw, initial=(0, 3)), "`initial`"),
+    (lambda: plot_chain_schematic(0), "`n`"),
+    (lambda: plot_chain_schematic(2.5), "`n`"),
+])
+def test_plot_helpers_reject_bad_input(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_schematic_labels_every_mass():
+    fig = plot_chain_schematic(3)
+    labels = [t.get_text() for t in fig.axes[0].texts]
+    assert {"$m_{1}$", "$m_{2}$", "$m_{3}$"} <= set(labels)
+    assert figure_png(fig)[:4] == b"\x89PNG"
