@@ -13,8 +13,10 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,book,parquet,distributed]'
+	# ipykernel 7 logs a TCP-encryption warning at every start and a KeyboardInterrupt
+	# note when papermill shuts a kernel down; cell errors still reach papermill.
 	mkdir -p $(VENV)/etc/ipython
-	echo 'c.IPKernelApp.log_level = "ERROR"' > $(VENV)/etc/ipython/ipython_kernel_config.py
+	echo 'c.IPKernelApp.log_level = "CRITICAL"' > $(VENV)/etc/ipython/ipython_kernel_config.py
 	touch $(STAMP)
 
 install: $(STAMP)
