@@ -45,20 +45,12 @@ class BookBuild:
 def chapter_notebooks() -> list[str]:
     """Stems of the notebooks in the book's table of contents that record results
     (all but the summary pages)."""
-    import yaml
+    import importlib.util
 
-    found = []
-
-    def walk(node):
-        if isinstance(node, dict):
-            found.extend(v for k, v in node.items() if k in ("root", "file") and isinstance(v, str))
-            for value in node.values():
-                walk(value)
-        elif isinstance(node, list):
-            for value in node:
-                walk(value)
-
-    walk(yaml.safe_load((REPO / "_toc.yml").read_text()))
+    spec = importlib.util.spec_from_file_location("build_book", REPO / "tools" / "build_book.py")
+    build_book = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build_book)
+    found = build_book.toc_files(REPO)
     stems = [Path(f).name for f in found if (REPO / f"{f}.ipynb").exists()]
     return sorted(s for s in stems if s not in SUMMARY_NOTEBOOKS)
 
