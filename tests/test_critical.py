@@ -223,3 +223,17 @@ def test_eq_5_root_is_the_mixed_mode_ratio(q):
     else:
         assert change.size == 0 and np.isnan(root)
     assert np.isnan(saf.saddle_function(1.0, q))
+
+
+@pytest.mark.parametrize("q_tilde, stable", [([0.5, 0.99, 0.4, 0.6], True), ([0.5, 1.01, 0.4, 0.6], False),
+                                             ([0.98, 0.5, 0.99, 0.3], True), ([0.5, 0.5, 0.4, 1.02], False)])
+def test_trivial_solution_stable_iff_every_q_tilde_below_one(q_tilde, stable):
+    eps, x0 = 0.05, 0.03
+    ch = saf.Chain.from_q_tilde(q_tilde, eps=eps, beta=BETA)
+    forcing = saf.HeavisideForcing(eps, x0)
+    sf = saf.SlowFlow(ch, forcing)
+    # near the origin the whole orbit lies in the active region: linear growth rates
+    A = np.full(ch.n, 1e-4 * x0) / ch.tip
+    J = sf.jacobian(A)
+    assert np.allclose(np.diag(J), saf.trivial_point(ch, forcing).eigenvalues, rtol=1e-6)
+    assert np.all(np.linalg.eigvals(J).real < 0) == stable == saf.trivial_point(ch, forcing).stable
