@@ -253,8 +253,12 @@ def _phase_integral(c, kinks, p, t, dt, powers, func_index, scale, shift,
                           table, edges, v_nodes, bary)
                 w = width * dt[node] / np.pi
                 for col in range(n_cols):
-                    out[m, col] += (w * value[col] * cos_phi ** powers[col, 0]
-                                    * sin_phi ** powers[col, 1])
+                    term = w * value[col]
+                    for _ in range(powers[col, 0]):  # small integer powers: no pow() call
+                        term *= cos_phi
+                    for _ in range(powers[col, 1]):
+                        term *= sin_phi
+                    out[m, col] += term
     return out
 
 
