@@ -72,22 +72,19 @@ def arcsine_moment(cos_power: int, sin_power: int) -> float:
 
 @dataclass(frozen=True)
 class Column:
-    """One expectation ``E[f(z) * prod_l cos(phi_l)**a_l * sin(phi_l)**b_l]``.
+    """One expectation ``E[f(z) * cos(phi_m)**a * sin(phi_m)**b]``.
 
-    ``func`` indexes the innermost closed-form functions; ``powers`` maps a mode
-    index (position in the caller's mode list) to its ``(a, b)`` exponents.
+    ``func`` indexes the innermost closed forms; ``mode`` (a position in the caller's
+    list of amplitudes, or None) is the one mode whose phase weights the average.
     """
 
     func: int
-    powers: tuple[tuple[int, int, int], ...] = ()
+    mode: int | None = None
+    cos_power: int = 0
+    sin_power: int = 0
 
     def exponents(self, mode: int) -> tuple[int, int]:
-        a = b = 0
-        for m, pa, pb in self.powers:
-            if m == mode:
-                a += pa
-                b += pb
-        return a, b
+        return (self.cos_power, self.sin_power) if mode == self.mode else (0, 0)
 
 
 #: Kinds of level function evaluated by the compiled kernel.
@@ -112,8 +109,7 @@ def nested_expectation(amplitudes, inner, scale, shift, columns, nodes=NODES_PER
     scale, shift : float
         The exactly integrated contribution (positive) and the offset (``x0``).
     columns : sequence of Column
-        What to average; ``func`` picks the closed form, ``powers`` refer to indices
-        into ``amplitudes``.
+        What to average; ``func`` picks the closed form, ``mode`` indexes ``amplitudes``.
     nodes : int
         Gauss-Legendre nodes per piece.
 

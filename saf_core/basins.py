@@ -24,8 +24,9 @@ from . import _kernel
 from ._switched import build_switched_system
 from ._validation import as_positive_scalar
 from .chain import Chain
+from .critical import amplitude_bounds, axial_amplitudes
 from .forcing import HeavisideForcing, SignForcing
-from .simulate import (SimulationResult, _as_state, _kernel_args, default_max_switches,
+from .simulate import (SimulationResult, _as_state, default_max_switches,
                        modal_amplitudes)
 
 SCHEMES = ("paper", "uniform")
@@ -100,10 +101,8 @@ def default_radius(ch: Chain, forcing) -> float:
     when no mode has a limit cycle), which contains every single-mode cycle.
     """
     if isinstance(forcing, SignForcing):
-        from .critical import amplitude_bounds
-
         return 2 * float(np.asarray(amplitude_bounds(ch, forcing))[0])
-    A_star = _axial(ch, forcing)
+    A_star = axial_amplitudes(ch, forcing)
     if np.any(np.isfinite(A_star)):
         return 2 * float(np.nanmax(A_star))
     return 2 * abs(forcing.x0) / float(np.min(ch.tip)) or 1.0
@@ -163,12 +162,6 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
 
 
 # -- labels ---------------------------------------------------------------------------
-def _axial(ch: Chain, forcing) -> np.ndarray:
-    from .critical import axial_amplitudes
-
-    return np.asarray(axial_amplitudes(ch, forcing), dtype=float)
-
-
 def forced_levels(ch: Chain, forcing, A_star: np.ndarray) -> np.ndarray:
     """``U[k, j]``: modal amplitude of passive mode ``j`` forced by the tip force of the
     mode-``k`` limit cycle (as measured by :func:`modal_amplitudes`).
@@ -254,7 +247,7 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
     for name, value in (("amp_rtol", amp_rtol), ("freq_rtol", freq_rtol),
                         ("other_factor", other_factor)):
         as_positive_scalar(value, name)
-    A_star = _axial(ch, forcing)
+    A_star = axial_amplitudes(ch, forcing)
     U = forced_levels(ch, forcing, A_star)
     if isinstance(x, SimulationResult):
         if x.status == "diverged":
@@ -303,8 +296,8 @@ def slowest_decay_time(ch: Chain) -> float:
 def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
     """Simulate one block of initial states until labelled; returns per-IC arrays."""
     sys = build_switched_system(ch, forcing)
-    args = _kernel_args(sys)
-    A_star = _axial(ch, forcing)
+    args = sys.kernel
+    A_star = axial_amplitudes(ch, forcing)
     U = forced_levels(ch, forcing, A_star)
     n = ch.n
     N = X0.shape[0]
@@ -546,5 +539,5 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
                        amplitudes=merged["amplitudes"], frequency=merged["frequency"],
                        t_final=merged["t_final"], settled=merged["settled"],
                        n_switches=merged["n_switches"], initial=ics,
-                       A_star=_axial(ch, forcing), decay_time=slowest_decay_time(ch),
+                       A_star=axial_amplitudes(ch, forcing), decay_time=slowest_decay_time(ch),
                        t_max=settings.t_max)

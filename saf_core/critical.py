@@ -15,7 +15,7 @@ from scipy import optimize, special
 
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
-from .slowflow import SlowFlow, elliptic_b
+from .slowflow import SlowFlow, elliptic_b, rest_fraction, sign_average_two_modes
 
 #: Greek letters of the paper's planar saddles in 3-DOF (Fig. 5), by mode pair.
 PLANE_LETTERS = {(1, 2): "alpha", (1, 3): "beta", (2, 3): "gamma"}
@@ -257,8 +257,7 @@ def trivial_point(chain: Chain, forcing) -> CriticalPoint:
         eig = np.full(n, np.inf)
     else:
         q_tilde = chain.q_tilde(forcing.eps)
-        active = 1.0 if forcing.x0 > 0 else (0.5 if forcing.x0 == 0 else 0.0)
-        eig = chain.decay_rates * (-1 + q_tilde * active)
+        eig = chain.decay_rates * (-1 + q_tilde * rest_fraction(forcing.x0))
     stable, kind = _classify(eig)
     return CriticalPoint(np.zeros(n), eig, stable, kind, ())
 
@@ -399,8 +398,6 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> list[CriticalPoint]:
         delta = mixed_mode_ratio(chain.q_matrix[i - 1, j - 1])
         if np.isnan(delta):
             return []
-        from .slowflow import sign_average_two_modes
-
         g_i, g_j = sign_average_two_modes(1.0, delta)
         coupling = forcing.eps * chain.tip / chain.omega
         A = np.zeros(chain.n)
@@ -414,25 +411,26 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> list[CriticalPoint]:
 
 def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
     scale = np.nanmax(np.r_[axial_amplitudes(sf.chain, sf.forcing), abs(sf.forcing.x0) / sf.chain.tip])
+    rates = sf.chain.decay_rates[[i, j]]
+
+    def in_plane(x):
+        A = np.zeros(sf.n)
+        A[[i, j]] = x
+        return A
+
+    def plane_rhs(x):
+        return sf.rhs(in_plane(x))[[i, j]] / rates
+
     found = []
     grid = np.linspace(0.05, 1.5, 6) * scale
     for a in grid:
         for b in grid:
-            def plane_rhs(x):
-                A = np.zeros(sf.n)
-                A[[i, j]] = x
-                return sf.rhs(A)[[i, j]] / sf.chain.decay_rates[[i, j]]
             sol = optimize.root(plane_rhs, [a, b], method="hybr", options={"xtol": 1e-12})
             x = np.abs(sol.x)
             if sol.success and np.all(x > 1e-6 * scale) and np.max(np.abs(plane_rhs(x))) < 1e-9:
                 if not any(np.allclose(x, y, rtol=1e-6) for y in found):
                     found.append(x)
-    out = []
-    for x in found:
-        A = np.zeros(sf.n)
-        A[[i, j]] = x
-        out.append(A)
-    return out
+    return [in_plane(x) for x in found]
 
 
 def _make_point(sf: SlowFlow, A) -> CriticalPoint:

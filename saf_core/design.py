@@ -467,7 +467,6 @@ def _memoized(design):
         masses, stiffnesses, beta = cached(*key)
         return Chain(masses, stiffnesses, beta)
 
-    wrapper.cache_clear = cached.cache_clear
     return wrapper
 
 

@@ -90,11 +90,6 @@ class StabilityMap:
         return pd.DataFrame(data)
 
 
-def _grid(values, name):
-    arr = as_positive_vector(values, name)
-    return arr
-
-
 def stability_map_q(q1, q2) -> StabilityMap:
     """3-DOF sign-forcing map on the grid ``q1 x q2`` (Fig. 4, Table 2, Fig. 5).
 
@@ -108,7 +103,7 @@ def stability_map_q(q1, q2) -> StabilityMap:
     >>> m.code.tolist()
     [['SUU', 'SSU'], ['SUS', 'SSS']]
     """
-    x, y = _grid(q1, "q1"), _grid(q2, "q2")
+    x, y = as_positive_vector(q1, "q1"), as_positive_vector(q2, "q2")
     code = np.empty((y.size, x.size), dtype=object)
     layers = {name: np.empty((y.size, x.size), dtype=object) for name in ("alpha", "beta", "gamma")}
     layers.update({f"growth_{name}": np.full((y.size, x.size), np.nan) for name in ("alpha", "beta", "gamma")})
@@ -134,7 +129,7 @@ def stability_map_q_tilde(q2, q4, q_tilde_other=0.5) -> StabilityMap:
     >>> stability_map_q_tilde([1.66, 1.23], [1.23, 1.77]).layers["category"].tolist()
     [['mode 2', 'bistable'], ['bistable', 'mode 4']]
     """
-    x, y = _grid(q2, "q2"), _grid(q4, "q4")
+    x, y = as_positive_vector(q2, "q2"), as_positive_vector(q4, "q4")
     other = float(q_tilde_other)
     if not 0 < other < 1:
         raise ValueError("`q_tilde_other` must lie in (0, 1): modes 1 and 3 stay below threshold")

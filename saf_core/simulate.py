@@ -18,6 +18,8 @@ from . import _kernel
 from ._switched import SwitchedSystem, build_switched_system, evaluate_segments
 from ._validation import as_positive_scalar
 from .chain import Chain
+from .critical import axial_amplitudes
+from .forcing import SignForcing
 
 #: A trajectory is declared diverged once the size of its state exceeds this many
 #: times the reference scale (largest of: the initial state, the forcing's natural
@@ -137,11 +139,8 @@ def forcing_scale(ch: Chain, forcing) -> float:
 
     Sign forcing: the largest single-mode amplitude ``4 eps Phi_nk/(beta pi omega_k^3)``
     (Section 2.3.1) times the largest mode-shape entry; Heaviside: ``|x0|``."""
-    from .forcing import SignForcing
-
     if isinstance(forcing, SignForcing):
-        A = 4 * forcing.eps * ch.tip / (ch.beta * np.pi * ch.omega**3)
-        return float(np.max(A) * np.max(np.abs(ch.modes)))
+        return float(np.max(axial_amplitudes(ch, forcing)) * np.max(np.abs(ch.modes)))
     return abs(float(getattr(forcing, "x0", 0.0)))
 
 
@@ -163,10 +162,6 @@ def default_max_switches(sys: SwitchedSystem, duration: float) -> int:
     """Zeno guard used when ``max_switches`` is None."""
     fastest = float(np.max(np.abs(sys.mu)))
     return int(ZENO_FACTOR * (duration * fastest / np.pi + 1) + 10_000)
-
-
-def _kernel_args(sys: SwitchedSystem):
-    return sys.kernel
 
 
 def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
@@ -253,7 +248,7 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     seg_r = [np.array([r])]
     t = t0
     n_sw = 0
-    args = _kernel_args(sys)
+    args = sys.kernel
     while True:
         rec_t = np.empty(_RECORD_CHUNK)
         rec_X = np.empty((_RECORD_CHUNK, 2 * n))

@@ -63,12 +63,17 @@ def sign_average_two_modes(a1, a2):
     return np.where(zero, 0.0, g1), np.where(zero, 0.0, g2)
 
 
-def _columns(n, k, weight):
-    """Columns ``G_i`` (or ``P_i``): mode ``k``'s phase is exact, mode ``i``'s weighted by ``weight``."""
+def _columns(n, k, cos_power, sin_power):
+    """Columns ``G_i`` (or ``P_i``): mode ``k``'s phase is exact, mode ``i``'s weights the average."""
     others = [j for j in range(n) if j != k]
-    pos = {j: l for l, j in enumerate(others)}
-    cols = [pa.Column(1) if i == k else pa.Column(0, ((pos[i],) + weight,)) for i in range(n)]
+    cols = [pa.Column(1) if i == k else pa.Column(0, others.index(i), cos_power, sin_power)
+            for i in range(n)]
     return others, cols
+
+
+def rest_fraction(x0: float) -> float:
+    """Share of a vanishing orbit spent where the Heaviside force acts: ``H(x0)``, 1/2 at ``x0 = 0``."""
+    return 0.5 if x0 == 0 else float(x0 > 0)
 
 
 def sign_average(a, *, nodes=pa.NODES_PER_PIECE):
@@ -81,7 +86,7 @@ def sign_average(a, *, nodes=pa.NODES_PER_PIECE):
     if not np.any(a > 0):
         return np.zeros(a.size)
     k = int(np.argmax(a))
-    others, cols = _columns(a.size, k, (1, 0))
+    others, cols = _columns(a.size, k, 1, 0)
     ak = a[k]
     return pa.nested_expectation(a[others], pa.SIGN, ak, 0.0, cols, nodes)
 
@@ -90,9 +95,9 @@ def heaviside_average(p, x0, *, nodes=pa.NODES_PER_PIECE):
     """General-path ``P(p)`` for non-negative contributions ``p`` (n,), any ``n``."""
     p = np.asarray(p, dtype=float)
     if not np.any(p > 0):
-        return np.full(p.size, 0.25 if x0 == 0 else 0.5 * (x0 > 0))
+        return np.full(p.size, 0.5 * rest_fraction(x0))  # E[sin^2] = 1/2
     k = int(np.argmax(p))
-    others, cols = _columns(p.size, k, (0, 2))
+    others, cols = _columns(p.size, k, 0, 2)
     pk = p[k]
     return pa.nested_expectation(p[others], pa.HEAVISIDE, pk, float(x0), cols, nodes)
 
@@ -151,6 +156,8 @@ class SlowFlow:
         self.decay = chain.decay_rates
         self._tip = chain.tip
         self._omega = chain.omega
+        if isinstance(forcing, HeavisideForcing):
+            self._gain = 2 * chain.q_tilde(forcing.eps)
 
     @property
     def n(self) -> int:
@@ -186,8 +193,7 @@ class SlowFlow:
         return np.array([heaviside_average(row, x0) for row in p]).reshape(A.shape)
 
     def _heaviside_rhs(self, A):
-        q_tilde = self.chain.q_tilde(self.forcing.eps)
-        return self.decay * A * (-1 + 2 * q_tilde * self.heaviside_fraction(A))
+        return self.decay * A * (-1 + self._gain * self.heaviside_fraction(A))
 
     # -- Jacobian ------------------------------------------------------------------
     def jacobian(self, A, rel_step=1e-6):

@@ -22,6 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .basins import basin_fractions
+from .chain import Chain
+from .critical import stability_code
 from .forcing import HeavisideForcing, SignForcing
 
 STORE_SUFFIXES = (".parquet", ".pq", ".csv")
@@ -52,8 +55,6 @@ class QPoint:
         return tuple(f"q{i + 1}" for i in range(k))
 
     def __call__(self, point):
-        from .chain import Chain
-
         return Chain.from_q(tuple(point), beta=self.beta, **self.design), SignForcing(self.eps)
 
 
@@ -73,8 +74,6 @@ class QTildePoint:
         return tuple(f"qt{m}" for m in self.modes)
 
     def __call__(self, point):
-        from .chain import Chain
-
         point = tuple(point)
         if len(point) != len(self.modes):
             raise ValueError(f"`point` must have {len(self.modes)} entries, got {point}")
@@ -99,9 +98,6 @@ class BasinStudy:
     options: dict = field(default_factory=dict)
 
     def __call__(self, ch, forcing) -> dict:
-        from .basins import basin_fractions
-        from .critical import stability_code
-
         options = {"n_workers": 1, "progress": False, **self.options}
         bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
         row = {"code": stability_code(ch, forcing), "n_ics": bf.n_ics,
@@ -118,8 +114,6 @@ class CodeStudy:
     """Cheap per-point study: the predicted stability code and the modal data."""
 
     def __call__(self, ch, forcing) -> dict:
-        from .critical import stability_code
-
         row = {"code": stability_code(ch, forcing)}
         row.update({f"omega{i + 1}": float(w) for i, w in enumerate(ch.omega)})
         return row
