@@ -19,8 +19,13 @@ FORCINGS = {"sign": saf.SignForcing(0.02), "heaviside": saf.HeavisideForcing(0.0
 
 
 def reference(ch, forcing, x0, v0, t_span):
-    """DOP853 at rtol 1e-12 / atol 1e-14, restarted at every switch, event direction set."""
+    """DOP853 at rtol 1e-12 / atol 1e-14, restarted at every switch, event direction set.
+
+    Steps are capped at 1/200 of the shortest period: solve_ivp only looks for sign
+    changes at step ends, so a longer step can hide a brief excursion across the
+    switching surface (two switches 0.07 apart were missed that way)."""
     n = ch.n
+    max_step = 2 * np.pi / ch.omega.max() / 200
     minv = 1 / ch.masses
     sign = isinstance(forcing, saf.SignForcing)
 
@@ -49,7 +54,7 @@ def reference(ch, forcing, x0, v0, t_span):
         event.terminal = True
         event.direction = -1 if region == 1 else 1
         sol = integrate.solve_ivp(rhs(region), (t, t1), X, method="DOP853", rtol=1e-12,
-                                  atol=1e-14, events=event)
+                                  atol=1e-14, events=event, max_step=max_step)
         if sol.status != 1:
             return sol.y[:, -1], np.array(switches)
         t, X = sol.t_events[0][0], sol.y_events[0][0]
