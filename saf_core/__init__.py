@@ -2,7 +2,8 @@
 
 Companion package to Choudhury & Ganesh, *Self-excited oscillations in
 multi-degree-of-freedom systems subjected to discontinuous forcing*.
-Public names are re-exported here; see the submodules for details.
+Public science names are re-exported here; see the submodules for details.  Book
+plumbing (recorded values, static sliders) lives apart in :mod:`saf_core.book`.
 """
 from .chain import AveragingValidityWarning, Chain
 from .forcing import HeavisideForcing, SignForcing
@@ -48,11 +49,9 @@ __all__ = [
 from .design import DesignError, design_for_q, design_for_q_tilde
 
 __all__ += ["DesignError", "design_for_q", "design_for_q_tilde"]
-from . import plotting, records
-from .plotting import frame_grid, frame_slider
-from .records import record
+from . import plotting
 
-__all__ += ["plotting", "records", "frame_grid", "frame_slider", "record"]
+__all__ += ["plotting"]
 from .simulate import SimulationResult, modal_amplitudes, simulate
 from .basins import (BasinResult, InitialConditions, basin_fractions, label_attractor,
                      sample_initial_conditions)

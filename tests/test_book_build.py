@@ -1,7 +1,7 @@
 """The book builds warning-free and its notebooks reproduce the reference values.
 
 Every notebook is executed by papermill at ci fidelity (see tests/_book_build.py) and the
-values it records with ``saf_core.records.record`` are compared with
+values it records with ``saf_core.book.records.record`` are compared with
 ``tests/notebook_references/<notebook>.json``, each with the tolerance kept in the
 reference (exact codes, relative tolerances for closed forms, standard errors for
 sampled fractions).  Entries the paper states are checked against the paper's value.
@@ -14,7 +14,7 @@ import re
 import pytest
 
 from _book_build import REFERENCES, build_book, chapter_notebooks
-from saf_core.records import compare_entry, compare_records, load_records
+from saf_core.book.records import compare_entry, compare_records, load_records
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_book_structure(book):
     assert all(n >= 1 for n in captions.values()) and sum(captions.values()) >= 15, captions
     api = (book.html / "book" / "api.html").read_text()
     for name in ("saf_core.chain.Chain", "saf_core.slowflow.SlowFlow", "saf_core.critical.stability_code",
-                 "saf_core.records.record", "saf_core.plotting.frame_slider"):
+                 "saf_core.book.records.record", "saf_core.book.widgets.frame_slider"):
         assert f'id="{name}"' in api, name
     bib = (book.html / "book" / "bibliography.html").read_text()
     assert "Choudhury" in bib and "Self-excited oscillations in multi-degree-of-freedom systems" in bib

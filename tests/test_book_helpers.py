@@ -1,4 +1,4 @@
-"""Unit tests of the book helpers: saf_core.records and the static sliders of saf_core.plotting."""
+"""Unit tests of the book helpers: saf_core.book.records and the static sliders of saf_core.book.widgets."""
 from __future__ import annotations
 
 import json
@@ -10,8 +10,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from saf_core.plotting import figure_png, frame_grid, frame_slider, plot_chain_schematic  # noqa: E402
-from saf_core.records import (RECORDS_ENV, compare_entry, compare_records, load_records,  # noqa: E402
+from saf_core.book.widgets import figure_png, frame_grid, frame_slider  # noqa: E402
+from saf_core.plotting import plot_chain_schematic  # noqa: E402
+from saf_core.book.records import (RECORDS_ENV, compare_entry, compare_records, load_records,  # noqa: E402
                               record, records_frame)
 
 

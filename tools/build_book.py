@@ -6,7 +6,7 @@ Layout under ``ROOT/_build`` (ROOT is the repository unless ``--root`` says othe
 * ``staging/``   copy of ``_config.yml``, ``_toc.yml`` and ``book/`` with executed notebooks
   and the vendored JavaScript in ``staging/_vendor/vendor/``;
 * ``records/``   one JSON file per notebook with the values it recorded
-  (:mod:`saf_core.records`), compared against ``tests/notebook_references/`` by the tests;
+  (:mod:`saf_core.book.records`), compared against ``tests/notebook_references/`` by the tests;
 * ``timings.json`` execution time of each notebook (also shown in the book);
 * ``html/``      the built book: open ``html/index.html``.
 

@@ -37,7 +37,7 @@ def reference_from(entries: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    from saf_core.records import load_records
+    from saf_core.book.records import load_records
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("notebooks", nargs="*", help="notebook stems (default: all recorded)")

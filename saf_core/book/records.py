@@ -102,7 +102,7 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
     Examples
     --------
     >>> import json, os, tempfile
-    >>> from saf_core.records import record, RECORDS_ENV
+    >>> from saf_core.book.records import record, RECORDS_ENV
     >>> path = os.path.join(tempfile.mkdtemp(), "nb.json")
     >>> os.environ[RECORDS_ENV] = path
     >>> record("code", "SSU")
@@ -177,7 +177,7 @@ def compare_entry(computed: dict, reference: dict) -> str | None:
 
     Examples
     --------
-    >>> from saf_core.records import compare_entry
+    >>> from saf_core.book.records import compare_entry
     >>> ref = {"value": 0.5, "kind": "abs", "tol": 1e-3}
     >>> compare_entry({"value": 0.5004}, ref) is None
     True

@@ -1,0 +1,12 @@
+"""Book plumbing, apart from the science API of :mod:`saf_core`.
+
+* :mod:`saf_core.book.records` -- values a notebook records (``record``), glued into the
+  prose and compared against the stored references by the regression tests.
+* :mod:`saf_core.book.widgets` -- sliders whose frames are drawn in advance, so they keep
+  working in the static HTML (``frame_slider``, ``frame_grid``).
+"""
+from . import records, widgets
+from .records import record
+from .widgets import figure_png, frame_grid, frame_slider
+
+__all__ = ["records", "widgets", "record", "figure_png", "frame_grid", "frame_slider"]
