@@ -30,7 +30,7 @@ from scipy import integrate
 
 import saf_core as saf
 from saf_core.basins import slowest_decay_time
-from saf_core.sweeps import BasinStudy, QPoint, sweep
+from saf_core.sweeps import BasinStudy, ChainFromQ, sweep
 
 
 def _event_restart(ch, forcing, X0, t_span, rtol, atol):
@@ -178,7 +178,7 @@ def _sweep_row():
     # points of similar cost, so that two workers can share them evenly
     points = [(1.14, 1.19), (1.0, 1.2), (1.2, 1.0), (1.1, 1.1)]
     study = BasinStudy(n_ics=300, options={"settle": False, "t_max": 40.0})
-    build = QPoint(beta=0.02, eps=0.02)
+    build = ChainFromQ(beta=0.02, eps=0.02)
     times = {}
     for workers in (1, 2):
         t0 = time.perf_counter()

@@ -10,6 +10,7 @@ from .forcing import HeavisideForcing, SignForcing
 from .slowflow import SlowFlow, SlowFlowTrajectory
 from .critical import (
     CriticalPoint,
+    CriticalPoints,
     amplitude_bounds,
     axial_amplitudes,
     axial_eigenvalues,
@@ -21,8 +22,7 @@ from .critical import (
     mixed_mode_ratio,
     mixed_points,
     out_of_plane_eigenvalue,
-    planar_saddle_growth,
-    points_to_frame,
+    planar_saddle_eigenvalue_ratio,
     saddle_function,
     stability_code,
     trivial_point,
@@ -39,10 +39,10 @@ from .maps import (
 __all__ = [
     "AveragingValidityWarning", "Chain", "HeavisideForcing", "SignForcing",
     "SlowFlow", "SlowFlowTrajectory",
-    "CriticalPoint", "amplitude_bounds", "axial_amplitudes", "axial_eigenvalues", "axial_points",
+    "CriticalPoint", "CriticalPoints", "amplitude_bounds", "axial_amplitudes", "axial_eigenvalues", "axial_points",
     "axial_stability", "find_critical_points", "heaviside_delta_hat", "heaviside_sdof_rhs",
-    "planar_saddle_growth", "mixed_mode_ratio", "mixed_points",
-    "out_of_plane_eigenvalue", "points_to_frame", "saddle_function", "stability_code", "trivial_point",
+    "planar_saddle_eigenvalue_ratio", "mixed_mode_ratio", "mixed_points",
+    "out_of_plane_eigenvalue", "saddle_function", "stability_code", "trivial_point",
     "StabilityMap", "q_matrix_from_q", "stability_code_from_q", "stability_code_from_q_tilde",
     "stability_map_q", "stability_map_q_tilde",
 ]
@@ -53,12 +53,12 @@ from . import plotting
 
 __all__ += ["plotting"]
 from .simulate import SimulationResult, modal_amplitudes, simulate
-from .basins import (BasinResult, InitialConditions, basin_fractions, label_attractor,
-                     sample_initial_conditions)
+from .basins import (BasinResult, BasinSettings, InitialConditions, LimitCycleLabeller,
+                     basin_fractions, label_attractor, sample_initial_conditions)
 
-__all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult",
-            "InitialConditions", "basin_fractions", "label_attractor",
+__all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult", "BasinSettings",
+            "InitialConditions", "LimitCycleLabeller", "basin_fractions", "label_attractor",
             "sample_initial_conditions"]
-from .sweeps import BasinStudy, CodeStudy, QPoint, QTildePoint, read_store, sweep
+from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
 
-__all__ += ["BasinStudy", "CodeStudy", "QPoint", "QTildePoint", "read_store", "sweep"]
+__all__ += ["BasinStudy", "CodeStudy", "ChainFromQ", "ChainFromQTilde", "read_store", "sweep"]

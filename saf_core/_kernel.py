@@ -172,15 +172,16 @@ def choose_region(X, A, b, gvec, gconst):
 
 
 @njit(cache=True, nogil=True)
-def advance(X, t0, t_end, r, on_surface, mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same,
-            step, P, vnorm, bound, max_switches, n_switches, count_from,
+def advance(X, t0, t_end, r, on_surface, arrays, bound, max_switches, n_switches, count_from,
             rec_t, rec_X, rec_r):
     """Advance one trajectory from (X, t0) in region r to t_end.
 
+    ``arrays`` is the :class:`saf_core._switched.KernelArrays` of the system.
     X is overwritten with the final state.  Switch times/states/new regions go to
     rec_* while there is room (len(rec_t) == 0: record nothing).  Returns
     (status, t_reached, r, on_surface, n_switches, n_rec, n_window, t_first, t_last),
     the last three counting the switches at times >= count_from."""
+    mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same, step, P, vnorm = arrays
     m = X.shape[0]
     mh = mu.shape[1]     # propagated coefficients (half of m when conjugate-paired)
     w = np.empty(mh, dtype=np.complex128)
@@ -384,8 +385,7 @@ def _extremum(za, mu, gc, geq, s, h, F1a, F1b, zt):
 
 @njit(cache=True, nogil=True)
 def advance_batch(X, t, r, surf, status, nsw, nwin, tfirst, tlast, t_end, count_from,
-                  mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same, step, P, vnorm, bound,
-                  max_switches, idx):
+                  arrays, bound, max_switches, idx):
     """advance() for the trajectories idx of a batch, in place; the window counters
     accumulate over calls."""
     m = X.shape[1]
@@ -400,8 +400,8 @@ def advance_batch(X, t, r, surf, status, nsw, nwin, tfirst, tlast, t_end, count_
         for c in range(m):
             x[c] = X[i, c]
         st, tr, rr, on, ns, _nrec, nw, tf, tl = advance(
-            x, t[i], t_end, r[i], surf[i], mu, V, Vinv, Xeq, gc, geq, TA, TB, shift, same,
-            step, P, vnorm, bound[i], max_switches, nsw[i], count_from, rec_t, rec_X, rec_r)
+            x, t[i], t_end, r[i], surf[i], arrays, bound[i], max_switches, nsw[i], count_from,
+            rec_t, rec_X, rec_r)
         for c in range(m):
             X[i, c] = x[c]
         t[i] = tr

@@ -20,6 +20,7 @@ for the compiled kernel in :mod:`saf_core._kernel`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,6 +36,28 @@ SAMPLES_PER_PERIOD = 8
 MAX_EIGENVECTOR_CONDITION = 1e10
 
 
+class KernelArrays(NamedTuple):
+    """Everything :func:`saf_core._kernel.advance` reads, in the layout it expects.
+
+    Built by :func:`kernel_arrays`; coefficient arrays keep only the propagated half
+    when every eigenvalue has a conjugate partner.
+    """
+
+    mu: np.ndarray       # (2, h) propagated eigenvalues per region
+    V: np.ndarray        # (2, 2n, h) eigenvectors (weight 2 folded in when halved)
+    Vinv: np.ndarray     # (2, h, 2n) rows of the inverse giving the propagated coefficients
+    Xeq: np.ndarray      # (2, 2n) equilibrium of each region's affine flow
+    gc: np.ndarray       # (2, 3, h) switching-function coefficients of g, g', g''
+    geq: np.ndarray      # (2,) g at each region's equilibrium
+    TA: np.ndarray       # (2, h, h) transfer into the other region: w = TA z + TB conj(z) + shift
+    TB: np.ndarray       # (2, h, h)
+    shift: np.ndarray    # (2, h)
+    same: bool           # both regions share A (sign forcing): transfer is a shift only
+    step: float          # sampling step of the switching function
+    P: np.ndarray        # (2, h) exp(mu*step), one sampling step
+    vnorm: float         # bound on |X - Xeq| per unit of the kept sum|z|
+
+
 @dataclass(frozen=True, eq=False)
 class SwitchedSystem:
     """Arrays describing the two linear regions (index 0: ``g < 0``, 1: ``g > 0``)."""
@@ -48,11 +71,8 @@ class SwitchedSystem:
     Xeq: np.ndarray      # (2, 2n) real equilibrium of each region's affine flow
     gvec: np.ndarray     # (2n,) switching function g = gvec.X + gconst
     gconst: float
-    geq: np.ndarray      # (2,) g at each region's equilibrium
-    same_matrix: bool    # both regions share A (sign forcing)
-    step: float          # sampling step of the switching function
     vnorm: float         # max column norm of V: |X - Xeq| <= vnorm * sum|z|
-    kernel: tuple = ()   # the arrays handed to the compiled kernel, see kernel_arrays()
+    kernel: KernelArrays  # what the compiled kernel reads, see kernel_arrays()
 
 
 def _pair_order(mu: np.ndarray):
@@ -70,7 +90,7 @@ def _pair_order(mu: np.ndarray):
     return order if np.unique(order).size == m else None
 
 
-def kernel_arrays(mu, V, Vinv, Xeq, gvec, same):
+def kernel_arrays(mu, V, Vinv, Xeq, gvec, geq, same, step, vnorm) -> KernelArrays:
     """Arrays for the kernel, halved when every eigenvalue has a conjugate partner.
 
     A real state has coefficients z_{j+n} = conj(z_j) on conjugate pairs, so only the
@@ -101,9 +121,12 @@ def kernel_arrays(mu, V, Vinv, Xeq, gvec, same):
     gcv = np.einsum("j,rjk->rk", gvec, V)[:, :half] * wt
     muh = mu[:, :half]
     gc = np.ascontiguousarray(np.stack([gcv, gcv * muh, gcv * muh**2], axis=1))
-    return dict(mu=np.ascontiguousarray(muh), V=np.ascontiguousarray(V[:, :, :half] * wt),
-                Vinv=np.ascontiguousarray(Vinv[:, :half, :]), gc=gc, TA=TA, TB=TB,
-                shift=np.ascontiguousarray(shift[:, :half]), weight=wt)
+    # sum over all coefficients of |z| = wt * sum over the kept half
+    return KernelArrays(mu=np.ascontiguousarray(muh), V=np.ascontiguousarray(V[:, :, :half] * wt),
+                        Vinv=np.ascontiguousarray(Vinv[:, :half, :]), Xeq=np.ascontiguousarray(Xeq),
+                        gc=gc, geq=np.ascontiguousarray(geq), TA=TA, TB=TB,
+                        shift=np.ascontiguousarray(shift[:, :half]), same=bool(same), step=float(step),
+                        P=np.ascontiguousarray(np.exp(muh * step)), vnorm=float(vnorm * wt))
 
 
 def _modal_region(ch: Chain):
@@ -172,14 +195,9 @@ def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
     fastest = float(np.max(np.abs(mu)))
     step = 2 * np.pi / fastest / SAMPLES_PER_PERIOD
     vnorm = float(np.max(np.linalg.norm(V, axis=1)))
-    k = kernel_arrays(mu, V, Vinv, Xeq, gvec, same)
-    # sum over all coefficients of |z| = weight * sum over the kept half
-    kernel = (k["mu"], k["V"], k["Vinv"], np.ascontiguousarray(Xeq), k["gc"],
-              np.ascontiguousarray(geq), k["TA"], k["TB"], k["shift"], same, step,
-              np.ascontiguousarray(np.exp(k["mu"] * step)), vnorm * k["weight"])
     return SwitchedSystem(n=n, A=A, b=b, mu=mu, V=V, Vinv=Vinv, Xeq=Xeq, gvec=gvec,
-                          gconst=float(gconst), geq=geq, same_matrix=same, step=step,
-                          vnorm=vnorm, kernel=kernel)
+                          gconst=float(gconst), vnorm=vnorm,
+                          kernel=kernel_arrays(mu, V, Vinv, Xeq, gvec, geq, same, step, vnorm))
 
 
 def evaluate_segments(sys: SwitchedSystem, t_start, X_start, region, t):

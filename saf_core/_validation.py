@@ -56,3 +56,10 @@ def as_amplitudes(value, n: int, name: str = "A") -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"`{name}` must be finite")
     return arr
+
+
+def as_count(value, name: str, minimum: int = 1) -> int:
+    """``value`` as an int ``>= minimum`` (bools and floats refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
+    return int(value)

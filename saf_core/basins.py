@@ -12,21 +12,22 @@ else (mixed, quasi-periodic, decayed to rest, not settled within the time limit)
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
-from concurrent.futures import Executor, ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _kernel
 from ._switched import build_switched_system
+from ._executor import executor_for
+from ._validation import as_count as _as_count
 from ._validation import as_positive_scalar
 from .chain import Chain
 from .critical import amplitude_bounds, axial_amplitudes
 from .forcing import HeavisideForcing, SignForcing
-from .simulate import (SimulationResult, _as_state, default_max_switches,
+from .simulate import (SimulationResult, _as_state, default_max_switches, divergence_bounds,
                        modal_amplitudes)
 
 SCHEMES = ("paper", "uniform")
@@ -36,8 +37,10 @@ NEAR_ORIGIN = 0.05
 NEAR_BOUNDARY = 0.9
 #: Harmonics of the tip force summed in the forced-response level of a passive mode.
 FORCED_HARMONICS = 25
-#: In a basin study a run counts as diverged once its state is this many times larger
-#: than the sampling radius (or its own start, if larger).
+#: Factor of the divergence rule (:func:`saf_core.simulate.divergence_bounds`) in a basin
+#: study: a run counts as diverged once its state is this many times larger than the
+#: sampling radius (or its own start, if larger).  Smaller than the simulator's
+#: :data:`saf_core.simulate.DIVERGENCE_FACTOR`: every attractor lies inside the ball.
 BASIN_DIVERGENCE_FACTOR = 100.0
 
 
@@ -78,12 +81,6 @@ class InitialConditions:
                           ("v", self.v)):
             cols.update({f"{name}{i + 1}": arr[:, i] for i in range(n)})
         return pd.DataFrame(cols)
-
-
-def _as_count(value, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _check_forcing(forcing):
@@ -208,9 +205,9 @@ def _labels_from(A, freq, A_star, U, omega, amp_rtol, freq_rtol, other_factor):
     return labels
 
 
-def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
-                    freq_rtol: float = 0.01, other_factor: float = 3.0):
-    """Label end states by the single-mode limit cycle they sit on.
+@dataclass(frozen=True, eq=False)
+class LimitCycleLabeller:
+    """Maps a state, or a simulated run, to the single-mode limit cycle it sits on.
 
     Label ``k`` (1-based) when mode ``k`` has a predicted single-mode limit cycle of
     amplitude ``A_k*`` (:func:`saf_core.critical.axial_amplitudes`), its modal
@@ -219,17 +216,94 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
     and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;
     otherwise 0.
 
+    This is the default labeller of :func:`basin_fractions`.  Any object with the same
+    two methods can replace it (the role of a mapper in Attractors.jl):
+
+    * ``label_states(x, v, frequency) -> ndarray of int``: ``x, v`` of shape ``(k, n)``
+      (physical displacements and velocities), ``frequency`` of shape ``(k,)`` (dominant
+      angular frequency over the last check interval, NaN when unknown);
+    * ``label_run(result) -> int`` for one :class:`~saf_core.simulate.SimulationResult`.
+
+    Labels are integers: positive ones name attractors (a run stops once the same
+    positive label was found at ``settle_checks`` consecutive checks), ``0`` means "not
+    identified", and ``-1`` is set by the orchestration for diverged runs.  The
+    labeller must be picklable to run on a process pool or a cluster.
+
+    Parameters
+    ----------
+    chain : Chain
+    forcing : SignForcing or HeavisideForcing
+    amp_rtol, freq_rtol, other_factor : float
+        Tolerances of the criteria above (positive).
+
+    Examples
+    --------
+    >>> import numpy as np, saf_core as saf
+    >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
+    >>> labeller = saf.LimitCycleLabeller(ch, saf.SignForcing(0.01))
+    >>> res = saf.simulate(ch, saf.SignForcing(0.01), [0.0], [0.01], (0.0, 1500.0))
+    >>> labeller.label_run(res)
+    1
+    """
+
+    chain: Chain
+    forcing: object
+    amp_rtol: float = 0.1
+    freq_rtol: float = 0.01
+    other_factor: float = 3.0
+
+    def __post_init__(self):
+        if not isinstance(self.chain, Chain):
+            raise ValueError(f"`chain` must be a saf_core.Chain, got {type(self.chain).__name__}")
+        _check_forcing(self.forcing)
+        for name in ("amp_rtol", "freq_rtol", "other_factor"):
+            object.__setattr__(self, name, as_positive_scalar(getattr(self, name), name))
+        A_star = axial_amplitudes(self.chain, self.forcing)
+        object.__setattr__(self, "_A_star", A_star)
+        object.__setattr__(self, "_levels", forced_levels(self.chain, self.forcing, A_star))
+
+    def label_states(self, x, v, frequency=None) -> np.ndarray:
+        """Labels of the states ``(x[i], v[i])`` with dominant frequencies ``frequency[i]``
+        (NaN or missing fails the frequency test)."""
+        n = self.chain.n
+        xs = _as_state(x, n, "x", batch=True)
+        vs = _as_state(v, n, "v", batch=True)
+        if vs.shape != xs.shape:
+            raise ValueError(f"`v` must have the shape of `x`, {xs.shape}")
+        freq = np.full(xs.shape[0], np.nan) if frequency is None else \
+            np.broadcast_to(np.asarray(frequency, float), (xs.shape[0],))
+        A = modal_amplitudes((xs.T, vs.T), self.chain).T
+        return _labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
+                            self.amp_rtol, self.freq_rtol, self.other_factor)
+
+    def label_run(self, result: SimulationResult) -> int:
+        """Label of a run's final state, with the frequency from its switches in the last
+        quarter of the run; a diverged run is labelled -1."""
+        if result.status == "diverged":
+            return -1
+        ts = result.t_switch
+        start = result.t[0] + 0.75 * (result.t_final - result.t[0])
+        tail = ts[ts >= start]
+        freq = np.pi * (tail.size - 1) / (tail[-1] - tail[0]) if tail.size >= 3 else np.nan
+        return int(self.label_states(result.x_final[None], result.v_final[None], [freq])[0])
+
+
+def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
+                    freq_rtol: float = 0.01, other_factor: float = 3.0):
+    """Label end states by the single-mode limit cycle they sit on (:class:`LimitCycleLabeller`).
+
     Parameters
     ----------
     ch, forcing
     x : SimulationResult or array_like (n,) or (k, n)
-        A finished trajectory (its final state, and the frequency from its switches in
-        the last quarter of the run; a diverged run is labelled -1), or displacements.
+        A finished trajectory (see :meth:`LimitCycleLabeller.label_run`), or displacements.
     v : array_like, optional
         Velocities, same shape as ``x`` (when ``x`` is an array).
     frequency : float or array_like, optional
         Dominant angular frequency of each state (when ``x`` is an array); NaN or
         missing fails the frequency test.
+    amp_rtol, freq_rtol, other_factor : float
+        Tolerances, see :class:`LimitCycleLabeller`.
 
     Returns
     -------
@@ -243,48 +317,55 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
     >>> int(saf.label_attractor(ch, saf.SignForcing(0.01), res))
     1
     """
-    _check_forcing(forcing)
-    for name, value in (("amp_rtol", amp_rtol), ("freq_rtol", freq_rtol),
-                        ("other_factor", other_factor)):
-        as_positive_scalar(value, name)
-    A_star = axial_amplitudes(ch, forcing)
-    U = forced_levels(ch, forcing, A_star)
+    labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
     if isinstance(x, SimulationResult):
-        if x.status == "diverged":
-            return -1
-        ts = x.t_switch
-        start = x.t[0] + 0.75 * (x.t_final - x.t[0])
-        tail = ts[ts >= start]
-        freq = np.pi * (tail.size - 1) / (tail[-1] - tail[0]) if tail.size >= 3 else np.nan
-        A = modal_amplitudes((x.x_final[:, None], x.v_final[:, None]), ch).T
-        return int(_labels_from(A, np.array([freq]), A_star, U, ch.omega, amp_rtol,
-                                freq_rtol, other_factor)[0])
-    scalar = np.ndim(x) == 1
-    xs = _as_state(x, ch.n, "x", batch=True)
+        return labeller.label_run(x)
     if v is None:
         raise ValueError("`v` is required when `x` is an array")
-    vs = _as_state(v, ch.n, "v", batch=True)
-    if vs.shape != xs.shape:
-        raise ValueError(f"`v` must have the shape of `x`, {xs.shape}")
-    freq = np.full(xs.shape[0], np.nan) if frequency is None else \
-        np.broadcast_to(np.asarray(frequency, float), (xs.shape[0],))
-    A = modal_amplitudes((xs.T, vs.T), ch).T
-    labels = _labels_from(A, freq, A_star, U, ch.omega, amp_rtol, freq_rtol, other_factor)
-    return int(labels[0]) if scalar else labels
+    labels = labeller.label_states(x, v, frequency)
+    return int(labels[0]) if np.ndim(x) == 1 else labels
 
 
 # -- basin study ----------------------------------------------------------------------
 @dataclass(frozen=True)
-class _Settings:
-    t_max: float          # in slowest decay times
-    window: float         # check interval, in slowest decay times
-    settle: bool
-    settle_checks: int
-    amp_rtol: float
-    freq_rtol: float
-    other_factor: float
-    max_switches: int | None
-    scale: float          # sampling radius: reference size for divergence
+class BasinSettings:
+    """How long each run of a basin study goes and when it stops (validated, frozen).
+
+    Parameters
+    ----------
+    t_max : float
+        Time limit, in slowest decay times (:func:`slowest_decay_time`).
+    window : float
+        Check interval, in slowest decay times (at most ``t_max``); the dominant
+        frequency handed to the labeller is measured over the last interval.
+    settle : bool
+        Stop a run once its label has settled: the same positive label at
+        ``settle_checks`` consecutive checks.  Otherwise every run goes to ``t_max``.
+    settle_checks : int
+    max_switches : int or None
+        Zeno guard per run (label 0 when hit); None: the simulator's default guard.
+
+    Examples
+    --------
+    >>> BasinSettings(t_max=20.0).window
+    1.0
+    """
+
+    t_max: float = 40.0
+    window: float = 1.0
+    settle: bool = True
+    settle_checks: int = 3
+    max_switches: int | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "t_max", as_positive_scalar(self.t_max, "t_max"))
+        object.__setattr__(self, "window", as_positive_scalar(self.window, "window"))
+        object.__setattr__(self, "settle", bool(self.settle))
+        object.__setattr__(self, "settle_checks", _as_count(self.settle_checks, "settle_checks"))
+        if self.max_switches is not None:
+            object.__setattr__(self, "max_switches", _as_count(self.max_switches, "max_switches"))
+        if self.window > self.t_max:
+            raise ValueError("`window` must not exceed `t_max`")
 
 
 def slowest_decay_time(ch: Chain) -> float:
@@ -293,12 +374,13 @@ def slowest_decay_time(ch: Chain) -> float:
     return float(1.0 / np.min(ch.decay_rates))
 
 
-def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
-    """Simulate one block of initial states until labelled; returns per-IC arrays."""
+def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labeller,
+               scale: float) -> dict:
+    """Simulate one block of initial states until labelled; returns per-IC arrays.
+
+    ``scale`` is the sampling radius: every attractor lies well inside the sampled
+    ball, so far outside it is divergence (:func:`saf_core.simulate.divergence_bounds`)."""
     sys = build_switched_system(ch, forcing)
-    args = sys.kernel
-    A_star = axial_amplitudes(ch, forcing)
-    U = forced_levels(ch, forcing, A_star)
     n = ch.n
     N = X0.shape[0]
     X = np.ascontiguousarray(X0, dtype=float).copy()
@@ -315,9 +397,7 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
     tau = slowest_decay_time(ch)
     T_max = settings.t_max * tau
     chunk = settings.window * tau
-    # Every attractor lies well inside the sampled ball: far outside it is divergence.
-    size = np.max(np.abs(X - sys.Xeq[0]), axis=1)
-    bound = BASIN_DIVERGENCE_FACTOR * np.maximum(size, settings.scale) * (1 + sys.vnorm)
+    bound = divergence_bounds(sys, X, scale, BASIN_DIVERGENCE_FACTOR)
     max_sw = (default_max_switches(sys, T_max) if settings.max_switches is None
               else settings.max_switches)
     labels = np.zeros(N, dtype=np.int64)
@@ -333,14 +413,12 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: _Settings) -> dict:
             break
         nwin[idx] = 0
         _kernel.advance_batch(X, t, r, surf, status, nsw, nwin, tfirst, tlast, t_end,
-                              t_end - chunk, *args, bound, int(max_sw), idx)
+                              t_end - chunk, sys.kernel, bound, int(max_sw), idx)
         k = nwin[idx]
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(k >= 3, np.pi * (k - 1) / (tlast[idx] - tfirst[idx]), np.nan)
         freq[idx] = f
-        A = modal_amplitudes((X[idx, :n].T, X[idx, n:].T), ch).T
-        lab = _labels_from(A, f, A_star, U, ch.omega, settings.amp_rtol,
-                           settings.freq_rtol, settings.other_factor)
+        lab = np.asarray(labeller.label_states(X[idx, :n], X[idx, n:], f), dtype=np.int64).copy()
         st = status[idx]
         lab[st == _kernel.DIVERGED] = -1
         lab[st == _kernel.MAX_SWITCHES] = 0
@@ -431,19 +509,24 @@ class BasinResult:
 
 def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
                     scheme: str = "paper", ics: InitialConditions | None = None,
-                    t_max: float = 40.0, window: float = 1.0, settle: bool = True,
-                    settle_checks: int = 3, amp_rtol: float = 0.1, freq_rtol: float = 0.01,
-                    other_factor: float = 3.0, max_switches: int | None = None,
+                    settings: BasinSettings | None = None, labeller=None,
+                    t_max: float | None = None, window: float | None = None,
+                    settle: bool | None = None, settle_checks: int | None = None,
+                    max_switches: int | None = None, amp_rtol: float | None = None,
+                    freq_rtol: float | None = None, other_factor: float | None = None,
                     executor: Executor | None = None, n_workers: int | None = None,
                     progress: bool = True) -> BasinResult:
     """Fractions of initial conditions reaching each single-mode limit cycle.
 
-    Each initial condition (:func:`sample_initial_conditions`) is simulated exactly
-    and checked every ``window`` slowest decay times ``2/(beta omega_1^2)``: its state
-    is labelled by :func:`label_attractor`'s criteria (dominant frequency from the
-    switches in the last interval).  A run stops once the same nonzero label was
-    found at ``settle_checks`` consecutive checks (``settle=True``), or at ``t_max``
-    decay times, where it keeps the label of its final state.
+    Three pieces: the initial conditions (:func:`sample_initial_conditions`, or ``ics``),
+    a labeller mapping states to labels (:class:`LimitCycleLabeller`, or your own), and
+    the orchestration here.  Each initial condition is simulated exactly and checked
+    every ``window`` slowest decay times ``2/(beta omega_1^2)``: its state is labelled
+    (dominant frequency from the switches in the last interval).  A run stops once the
+    same positive label was found at ``settle_checks`` consecutive checks
+    (``settle=True``), or at ``t_max`` decay times, where it keeps the label of its final
+    state; a run that diverges (:func:`saf_core.simulate.divergence_bounds` with
+    :data:`BASIN_DIVERGENCE_FACTOR` and the sampling radius) is labelled -1.
 
     Parameters
     ----------
@@ -451,14 +534,13 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     n_ics, seed, scheme
         Passed to :func:`sample_initial_conditions` (ignored when ``ics`` is given).
     ics : InitialConditions, optional
-    t_max : float
-        Time limit in slowest decay times.
-    window, settle, settle_checks
-        Check interval (decay times) and settling rule.
-    amp_rtol, freq_rtol, other_factor
-        Label tolerances, see :func:`label_attractor`.
-    max_switches : int, optional
-        Zeno guard per run (label 0 when hit).
+    settings : BasinSettings, optional
+        Run settings; the keywords ``t_max, window, settle, settle_checks, max_switches``
+        are a shorthand for it (not both).
+    labeller : optional
+        An object with ``label_states`` (see :class:`LimitCycleLabeller` for the
+        protocol); default ``LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol,
+        other_factor)`` (the tolerance keywords are only for the default).
     executor : concurrent.futures.Executor, optional
         Where the blocks of initial conditions run; by default a thread pool of
         ``n_workers`` (default ``os.cpu_count()``) threads -- the compiled kernel
@@ -481,16 +563,23 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     if not isinstance(ch, Chain):
         raise ValueError(f"`chain` must be a saf_core.Chain, got {type(ch).__name__}")
     _check_forcing(forcing)
-    settings = _Settings(
-        t_max=as_positive_scalar(t_max, "t_max"), window=as_positive_scalar(window, "window"),
-        settle=bool(settle), settle_checks=_as_count(settle_checks, "settle_checks"),
-        amp_rtol=as_positive_scalar(amp_rtol, "amp_rtol"),
-        freq_rtol=as_positive_scalar(freq_rtol, "freq_rtol"),
-        other_factor=as_positive_scalar(other_factor, "other_factor"),
-        max_switches=None if max_switches is None else _as_count(max_switches, "max_switches"),
-        scale=0.0)
-    if settings.window > settings.t_max:
-        raise ValueError("`window` must not exceed `t_max`")
+    shorthand = {k: v for k, v in dict(t_max=t_max, window=window, settle=settle,
+                                        settle_checks=settle_checks,
+                                        max_switches=max_switches).items() if v is not None}
+    if settings is None:
+        settings = BasinSettings(**shorthand)
+    elif not isinstance(settings, BasinSettings):
+        raise ValueError("`settings` must be a BasinSettings")
+    elif shorthand:
+        raise ValueError(f"`settings` is given: pass {sorted(shorthand)} inside it, not as keywords")
+    tolerances = {k: v for k, v in dict(amp_rtol=amp_rtol, freq_rtol=freq_rtol,
+                                         other_factor=other_factor).items() if v is not None}
+    if labeller is None:
+        labeller = LimitCycleLabeller(ch, forcing, **tolerances)
+    elif tolerances:
+        raise ValueError(f"`labeller` is given: {sorted(tolerances)} belong to the default labeller")
+    elif not callable(getattr(labeller, "label_states", None)):
+        raise ValueError("`labeller` must have a label_states(x, v, frequency) method")
     if ics is None:
         ics = sample_initial_conditions(ch, forcing, n=n_ics, seed=seed, scheme=scheme)
     elif not isinstance(ics, InitialConditions):
@@ -499,39 +588,26 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
         raise ValueError(f"`ics` has {ics.x.shape[1]} coordinates, the chain {ch.n}")
     X = np.hstack([ics.x, ics.v])
     N = X.shape[0]
-    radius = ics.radius if ics.radius > 0 else default_radius(ch, forcing)
-    settings = dataclasses.replace(settings, scale=float(radius))
+    radius = float(ics.radius if ics.radius > 0 else default_radius(ch, forcing))
     if n_workers is not None:
         n_workers = _as_count(n_workers, "n_workers")
     workers = n_workers or os.cpu_count() or 1
     n_blocks = min(N, 4 * workers) if workers > 1 else min(N, 8)
     blocks = np.array_split(np.arange(N), n_blocks)
-    own_pool = executor is None
-    if own_pool:
-        executor = ThreadPoolExecutor(max_workers=workers)
-    elif hasattr(executor, "get_executor"):       # dask.distributed.Client
-        executor = executor.get_executor()
-    if not hasattr(executor, "submit"):
-        raise ValueError("`executor` must be a concurrent.futures.Executor or a dask Client")
-    from concurrent.futures import as_completed
-
     from tqdm.auto import tqdm
 
     results = [None] * len(blocks)
-    try:
-        futures = {executor.submit(_run_block, ch, forcing, X[b], settings): i
+    with executor_for(executor, ThreadPoolExecutor, workers) as pool:
+        futures = {pool.submit(_run_block, ch, forcing, X[b], settings, labeller, radius): i
                    for i, b in enumerate(blocks)}
         with tqdm(total=N, unit="IC", disable=not progress, desc="basins") as bar:
             for fut in as_completed(futures):
                 i = futures[fut]
                 results[i] = fut.result()
                 bar.update(blocks[i].size)
-    finally:
-        if own_pool:
-            executor.shutdown(wait=True)
     merged = {key: np.concatenate([res[key] for res in results]) for key in results[0]}
     labels = merged["labels"]
-    keys = list(range(-1, ch.n + 1))
+    keys = sorted(set(range(-1, ch.n + 1)) | {int(k) for k in np.unique(labels)})
     counts = {k: int(np.sum(labels == k)) for k in keys}
     fractions = {k: counts[k] / N for k in keys}
     stderr = {k: math.sqrt(fractions[k] * (1 - fractions[k]) / N) for k in keys}

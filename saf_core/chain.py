@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg
 
+from ._modal import modal_decomposition, stiffness_matrix
 from ._validation import as_positive_scalar, as_positive_vector
 
 #: Relative gap below which two natural frequencies count as repeated: the
@@ -24,19 +24,6 @@ LIGHT_DAMPING_LIMIT = 0.1
 
 class AveragingValidityWarning(UserWarning):
     """The chain is outside the range where first-order averaging is trustworthy."""
-
-
-def stiffness_matrix(stiffnesses: np.ndarray) -> np.ndarray:
-    """Tridiagonal stiffness matrix of the fixed-free chain (eq. 1)."""
-    k = np.asarray(stiffnesses, dtype=float)
-    n = k.size
-    K = np.zeros((n, n))
-    for j in range(n):
-        K[j, j] += k[j]
-        if j + 1 < n:
-            K[j, j] += k[j + 1]
-            K[j, j + 1] = K[j + 1, j] = -k[j + 1]
-    return K
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,9 +72,8 @@ class Chain:
         object.__setattr__(self, "masses", m)
         object.__setattr__(self, "stiffnesses", k)
         object.__setattr__(self, "beta", beta)
-        w2, phi = scipy.linalg.eigh(stiffness_matrix(k), np.diag(m))
+        w2, phi = modal_decomposition(m, k)
         omega = np.sqrt(w2)
-        phi = phi * np.where(phi[-1] < 0, -1.0, 1.0)
         if omega.size > 1:
             gaps = np.diff(omega) / omega[1:]
             if np.any(gaps < REPEATED_FREQUENCY_GAP):

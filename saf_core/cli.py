@@ -171,7 +171,7 @@ def cmd_basins(args, out):
 
 
 def cmd_sweep(args, out):
-    from .sweeps import BasinStudy, CodeStudy, QPoint, QTildePoint, sweep
+    from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
 
     kind = args.forcing or "sign"
     axes = []
@@ -182,12 +182,12 @@ def cmd_sweep(args, out):
     grid = [tuple(p) for p in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T]
     eps = args.eps if args.eps is not None else (0.02 if kind == "sign" else 0.05)
     if kind == "sign":
-        build = QPoint(beta=args.beta, eps=eps, design=_design_options(args))
+        build = ChainFromQ(beta=args.beta, eps=eps, design=_design_options(args))
     else:
         modes = tuple(args.modes) if args.modes else (2, 4)
         if len(modes) != len(axes):
             raise ValueError(f"`modes` must name one mode per --axis, got {modes}")
-        build = QTildePoint(n=args.n, modes=modes, eps=eps, beta=args.beta, x0=args.x0,
+        build = ChainFromQTilde(n=args.n, modes=modes, eps=eps, beta=args.beta, x0=args.x0,
                             design=_design_options(args))
     study = CodeStudy() if args.study == "code" else BasinStudy(n_ics=args.n_ics,
                                                                 seed=args.seed)

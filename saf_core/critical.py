@@ -8,22 +8,22 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize, special
 
 from .chain import Chain
-from .forcing import HeavisideForcing, SignForcing
+from .forcing import HeavisideForcing, SignForcing, sign_cycle_amplitudes
 from .slowflow import SlowFlow, elliptic_b, rest_fraction, sign_average_two_modes
 
 #: Greek letters of the paper's planar saddles in 3-DOF (Fig. 5), by mode pair.
 PLANE_LETTERS = {(1, 2): "alpha", (1, 3): "beta", (2, 3): "gamma"}
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class CriticalPoint:
-    """A critical point of the slow flow.
+    """A critical point of the slow flow (a frozen result: built complete, never changed).
 
     Attributes
     ----------
@@ -51,20 +51,55 @@ class CriticalPoint:
     modes: tuple
     out_of_plane_eigenvalues: np.ndarray | None = None
     label: str | None = None
-    extra: dict = field(default_factory=dict)
 
     def as_row(self) -> dict:
+        """One table row: modes, kind, stability, label, ``A1..`` and ``lambda1..`` (real parts)."""
         row = {"modes": self.modes, "kind": self.kind, "stable": self.stable, "label": self.label}
         row.update({f"A{i + 1}": a for i, a in enumerate(self.amplitudes)})
         row.update({f"lambda{i + 1}": np.real(e) for i, e in enumerate(self.eigenvalues)})
         return row
 
 
-def points_to_frame(points):
-    """Table (pandas DataFrame) of a list of :class:`CriticalPoint`."""
-    import pandas as pd
+class CriticalPoints(tuple):
+    """An immutable sequence of :class:`CriticalPoint` with a table view.
 
-    return pd.DataFrame([p.as_row() for p in points])
+    What :func:`axial_points`, :func:`mixed_points` and :func:`find_critical_points`
+    return.  It behaves as a tuple; concatenating it with another sequence of points
+    (``axial + mixed``, or a list) gives a :class:`CriticalPoints` again, and
+    :meth:`to_frame` makes a table of any such collection, e.g.
+    ``CriticalPoints(my_list).to_frame()``.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
+    >>> pts = saf.axial_points(ch, saf.SignForcing(0.02)) + saf.mixed_points(ch, saf.SignForcing(0.02))
+    >>> pts.to_frame()[["modes", "kind"]].values.tolist()
+    [[(1,), 'node'], [(2,), 'node'], [(1, 2), 'saddle']]
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, points=()):
+        points = tuple(points)
+        if not all(isinstance(p, CriticalPoint) for p in points):
+            raise TypeError("`points` must hold CriticalPoint objects")
+        return super().__new__(cls, points)
+
+    def __add__(self, other):
+        return CriticalPoints(tuple(self) + tuple(other))
+
+    def __radd__(self, other):
+        return CriticalPoints(tuple(other) + tuple(self))
+
+    def __repr__(self) -> str:
+        return f"CriticalPoints({list(self)!r})"
+
+    def to_frame(self):
+        """Table (pandas DataFrame), one row per point (:meth:`CriticalPoint.as_row`)."""
+        import pandas as pd
+
+        return pd.DataFrame([p.as_row() for p in self])
 
 
 def _classify(eigenvalues):
@@ -141,27 +176,27 @@ def axial_amplitudes(chain: Chain, forcing) -> np.ndarray:
     True
     """
     _check(chain, forcing)
-    tip, omega = chain.tip, chain.omega
+    tip = chain.tip
     if isinstance(forcing, SignForcing):
-        return 4 * forcing.eps * tip / (chain.beta * np.pi * omega**3)
+        return sign_cycle_amplitudes(chain, forcing.eps)
     q_tilde = chain.q_tilde(forcing.eps)
     delta = np.array([heaviside_delta_hat(q, forcing.x0) for q in q_tilde])
     return forcing.x0 / (tip * delta)
 
 
-def sign_axial_growth(q_matrix) -> np.ndarray:
+def sign_axial_eigenvalue_ratios(q_matrix) -> np.ndarray:
     """Axial eigenvalues under sign forcing in units of the decay rates ``beta omega_j^2/2``.
 
     Row ``k``: ``-1`` along mode ``k`` and ``-(2 - q_kj)/2`` along mode ``j`` (eqs. 6-7),
     so mode ``k``'s cycle is stable iff ``q_kj < 2`` for every ``j != k`` (Table 1).
     """
     q_matrix = np.asarray(q_matrix, dtype=float)
-    growth = -(2 - q_matrix) / 2
-    growth[np.diag_indices(q_matrix.shape[0])] = -1.0
-    return growth
+    ratios = -(2 - q_matrix) / 2
+    ratios[np.diag_indices(q_matrix.shape[0])] = -1.0
+    return ratios
 
 
-def heaviside_axial_growth(q_tilde, x0_sign: float = 1.0) -> np.ndarray:
+def heaviside_axial_eigenvalue_ratios(q_tilde, x0_sign: float = 1.0) -> np.ndarray:
     """Axial eigenvalues under Heaviside forcing in units of ``beta omega_j^2/2`` (eqs. 13-14).
 
     Row ``k`` (NaN if mode ``k`` has no cycle): ``-(1 - q~_j arccos(-delta^_k)/pi)``
@@ -170,19 +205,20 @@ def heaviside_axial_growth(q_tilde, x0_sign: float = 1.0) -> np.ndarray:
     """
     q_tilde = np.asarray(q_tilde, dtype=float)
     n = q_tilde.size
-    growth = np.full((n, n), np.nan)
+    ratios = np.full((n, n), np.nan)
     for k in range(n):
         d = heaviside_delta_hat(q_tilde[k], x0_sign)
         if np.isnan(d):
             continue
-        growth[k] = -(1 - q_tilde * np.arccos(-d) / np.pi)
-        growth[k, k] = -2 * q_tilde[k] / np.pi * d * np.sqrt(1 - d * d)
-    return growth
+        ratios[k] = -(1 - q_tilde * np.arccos(-d) / np.pi)
+        ratios[k, k] = -2 * q_tilde[k] / np.pi * d * np.sqrt(1 - d * d)
+    return ratios
 
 
-def code_from_growth(growth) -> str:
-    """``S``/``U`` per mode from a matrix of axial eigenvalue rows (NaN row: no cycle)."""
-    return "".join("S" if np.all(np.isfinite(row)) and np.all(row < 0) else "U" for row in growth)
+def code_from_eigenvalues(rows) -> str:
+    """``S``/``U`` per mode from a matrix of axial eigenvalue rows -- absolute, or as ratios
+    to the decay rates, only their signs matter (NaN row: no cycle)."""
+    return "".join("S" if np.all(np.isfinite(row)) and np.all(row < 0) else "U" for row in rows)
 
 
 def axial_eigenvalues(chain: Chain, forcing) -> np.ndarray:
@@ -196,13 +232,13 @@ def axial_eigenvalues(chain: Chain, forcing) -> np.ndarray:
     """
     _check(chain, forcing)
     if isinstance(forcing, SignForcing):
-        growth = sign_axial_growth(chain.q_matrix)
+        ratios = sign_axial_eigenvalue_ratios(chain.q_matrix)
     else:
-        growth = heaviside_axial_growth(chain.q_tilde(forcing.eps), np.sign(forcing.x0))
-    return growth * chain.decay_rates[None, :]
+        ratios = heaviside_axial_eigenvalue_ratios(chain.q_tilde(forcing.eps), np.sign(forcing.x0))
+    return ratios * chain.decay_rates[None, :]
 
 
-def axial_points(chain: Chain, forcing) -> list[CriticalPoint]:
+def axial_points(chain: Chain, forcing) -> CriticalPoints:
     """One :class:`CriticalPoint` per mode that has a single-mode limit cycle.
 
     Examples
@@ -222,7 +258,7 @@ def axial_points(chain: Chain, forcing) -> list[CriticalPoint]:
         A[k] = amplitudes[k]
         stable, kind = _classify(eigen[k])
         points.append(CriticalPoint(A, eigen[k].copy(), stable, kind, (k + 1,)))
-    return points
+    return CriticalPoints(points)
 
 
 def axial_stability(chain: Chain, forcing) -> np.ndarray:
@@ -240,7 +276,7 @@ def stability_code(chain: Chain, forcing) -> str:
     >>> saf.stability_code(ch, saf.SignForcing(0.02))
     'SS'
     """
-    return code_from_growth(axial_eigenvalues(chain, forcing))
+    return code_from_eigenvalues(axial_eigenvalues(chain, forcing))
 
 
 def trivial_point(chain: Chain, forcing) -> CriticalPoint:
@@ -339,7 +375,7 @@ def mixed_mode_ratio(q: float) -> float:
     return float(1 / np.sqrt(m))
 
 
-def planar_saddle_growth(q_matrix, pair, mode) -> float:
+def planar_saddle_eigenvalue_ratio(q_matrix, pair, mode) -> float:
     """Out-of-plane eigenvalue of the planar saddle of ``pair`` along ``mode``, in units of
     ``beta omega_l^2/2`` (eq. 9 in q-form); NaN if the saddle does not exist.
 
@@ -372,7 +408,7 @@ def out_of_plane_eigenvalue(chain: Chain, forcing: SignForcing, amplitudes, mode
                  + 2 * forcing.eps * chain.tip[l] ** 2 * special.ellipk((a_min / a_max) ** 2) / (np.pi**2 * a_max))
 
 
-def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> list[CriticalPoint]:
+def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> CriticalPoints:
     """Planar mixed-mode critical points with exactly the two ``modes`` active.
 
     Sign forcing: at most one point (per quadrant) from eq. 5, existing iff
@@ -397,7 +433,7 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> list[CriticalPoint]:
     if isinstance(forcing, SignForcing):
         delta = mixed_mode_ratio(chain.q_matrix[i - 1, j - 1])
         if np.isnan(delta):
-            return []
+            return CriticalPoints()
         g_i, g_j = sign_average_two_modes(1.0, delta)
         coupling = forcing.eps * chain.tip / chain.omega
         A = np.zeros(chain.n)
@@ -406,7 +442,7 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> list[CriticalPoint]:
         candidates = [A]
     else:
         candidates = _heaviside_planar_candidates(sf, i - 1, j - 1)
-    return [_make_point(sf, A) for A in candidates]
+    return CriticalPoints(_make_point(sf, A) for A in candidates)
 
 
 def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
@@ -440,18 +476,17 @@ def _make_point(sf: SlowFlow, A) -> CriticalPoint:
     eig = eig[np.argsort(np.real(eig))]
     stable, kind = _classify(eig)
     active = tuple(int(k) + 1 for k in np.flatnonzero(A != 0))
-    point = CriticalPoint(A, eig, stable, kind, active)
+    out, label = None, None
     if len(active) == 2 and sf.n > 2:
         inactive = [k for k in range(sf.n) if A[k] == 0]
         if isinstance(sf.forcing, SignForcing):
             out = np.array([out_of_plane_eigenvalue(sf.chain, sf.forcing, A, k + 1) for k in inactive])
         else:
             out = np.real(np.diag(J)[inactive])
-        point.out_of_plane_eigenvalues = out
         sign = "-" if np.all(out < 0) else "+"
         letter = PLANE_LETTERS.get(active) if sf.n == 3 else None
-        point.label = f"{letter}{sign}" if letter else f"P{active[0]}{active[1]}{sign}"
-    return point
+        label = f"{letter}{sign}" if letter else f"P{active[0]}{active[1]}{sign}"
+    return CriticalPoint(A, eig, stable, kind, active, out_of_plane_eigenvalues=out, label=label)
 
 
 # ---------------------------------------------------------------------------
@@ -459,7 +494,7 @@ def _make_point(sf: SlowFlow, A) -> CriticalPoint:
 # ---------------------------------------------------------------------------
 
 def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds=None,
-                         tol: float = 1e-10) -> list[CriticalPoint]:
+                         tol: float = 1e-10) -> CriticalPoints:
     """Multi-start root finding for every critical point in the non-negative orthant.
 
     Starts are drawn uniformly in the box ``[0, L]`` (``L`` from eq. 11 for sign forcing,
@@ -520,4 +555,4 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
             continue
         found.append(A)
     points = [_make_point(sf, A) for A in found]
-    return sorted(points, key=lambda p: (len(p.modes), p.modes))
+    return CriticalPoints(sorted(points, key=lambda p: (len(p.modes), p.modes)))

@@ -54,7 +54,8 @@ import scipy.linalg
 import scipy.optimize
 
 from ._validation import as_positive_scalar, as_positive_vector
-from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain, stiffness_matrix
+from ._modal import modal_decomposition, stiffness_matrix
+from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
 
 #: Default bound on every mass ratio ``m_i/m_1`` and stiffness ratio ``k_i/k_1``.
 DEFAULT_RATIO_BOUND = 1e3
@@ -97,8 +98,7 @@ def _modal_log_derivatives(log_params: np.ndarray):
     n = log_params.size // 2
     m = np.exp(log_params[:n])
     k = np.exp(log_params[n:])
-    lam, phi = scipy.linalg.eigh(stiffness_matrix(k), np.diag(m))
-    phi = phi * np.where(phi[-1] < 0, -1.0, 1.0)
+    lam, phi = modal_decomposition(m, k)
     # Elongation of spring p in mode a (spring 1 is tied to the ground).
     stretch = phi - np.vstack([np.zeros((1, n)), phi[:-1]])
     # Modal projections of dK/dlog k_p and dM/dlog m_p: entries [p, a, b].

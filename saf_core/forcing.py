@@ -68,3 +68,28 @@ class HeavisideForcing:
     def force(self, x_tip, v_tip):
         """Tip force for tip displacement/velocity (vectorised); ``H(0) = 1``."""
         return self.eps * np.asarray(v_tip) * (np.asarray(self.x0 + x_tip) >= 0)
+
+
+def sign_cycle_amplitudes(chain, eps: float) -> np.ndarray:
+    """Single-mode limit-cycle amplitudes under sign forcing, ``A_k* = 4 eps Phi_nk /
+    (beta pi omega_k^3)`` (eqs. 6-7), for any ``chain`` with ``tip``, ``omega``, ``beta``.
+
+    Lives here, below both the critical-point analysis and the simulator, which use it.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> round(float(sign_cycle_amplitudes(saf.Chain([1.0], [1.0], beta=0.02), 0.02)[0]) * np.pi, 12)
+    4.0
+    """
+    return 4 * eps * chain.tip / (chain.beta * np.pi * chain.omega**3)
+
+
+def forcing_scale(chain, forcing) -> float:
+    """Natural amplitude scale of the forcing (physical displacement units).
+
+    Sign forcing: the largest single-mode amplitude :func:`sign_cycle_amplitudes` times the
+    largest mode-shape entry; Heaviside: ``|x0|``."""
+    if isinstance(forcing, SignForcing):
+        return float(np.max(sign_cycle_amplitudes(chain, forcing.eps)) * np.max(np.abs(chain.modes)))
+    return abs(float(getattr(forcing, "x0", 0.0)))

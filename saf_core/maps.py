@@ -15,10 +15,10 @@ import numpy as np
 from ._validation import as_positive_vector
 from .critical import (
     PLANE_LETTERS,
-    code_from_growth,
-    heaviside_axial_growth,
-    planar_saddle_growth,
-    sign_axial_growth,
+    code_from_eigenvalues,
+    heaviside_axial_eigenvalue_ratios,
+    planar_saddle_eigenvalue_ratio,
+    sign_axial_eigenvalue_ratios,
 )
 
 
@@ -39,7 +39,7 @@ def stability_code_from_q(q) -> str:
     >>> stability_code_from_q([0.39])
     'SU'
     """
-    return code_from_growth(sign_axial_growth(q_matrix_from_q(q)))
+    return code_from_eigenvalues(sign_axial_eigenvalue_ratios(q_matrix_from_q(q)))
 
 
 def stability_code_from_q_tilde(q_tilde) -> str:
@@ -50,10 +50,10 @@ def stability_code_from_q_tilde(q_tilde) -> str:
     >>> stability_code_from_q_tilde([0.5, 1.55, 0.5, 1.55])
     'USUS'
     """
-    return code_from_growth(heaviside_axial_growth(as_positive_vector(q_tilde, "q_tilde")))
+    return code_from_eigenvalues(heaviside_axial_eigenvalue_ratios(as_positive_vector(q_tilde, "q_tilde")))
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class StabilityMap:
     """A labelled 2-D stability map.
 
@@ -62,7 +62,8 @@ class StabilityMap:
     x, y : ndarray
         Grid values of the two parameters (``x`` varies along columns).
     names : tuple of str
-        Parameter names, e.g. ``("q1", "q2")``.
+        Parameter names: ``("q1", "q2")`` for sign forcing, ``("q_tilde2", "q_tilde4")``
+        for Heaviside forcing.
     code : ndarray of str, shape (len(y), len(x))
         Stability code at each grid point.
     layers : dict of str -> ndarray
@@ -79,6 +80,33 @@ class StabilityMap:
     def n_stable(self) -> np.ndarray:
         return np.vectorize(lambda c: c.count("S"))(self.code)
 
+    def at(self, x: float, y: float) -> dict:
+        """The grid cell nearest to ``(x, y)``: its grid values, code and every layer.
+
+        Nearest in each parameter separately (the grid is a product); a point on the grid
+        is looked up exactly.  Values outside the grid's range raise ``ValueError``
+        rather than returning an edge cell.
+
+        Examples
+        --------
+        >>> m = stability_map_q([0.1, 1.14], [0.1, 1.19])
+        >>> cell = m.at(1.14, 0.1)
+        >>> cell["code"], cell["q1"], cell["q2"]
+        ('SSU', 1.14, 0.1)
+        """
+        index = []
+        for value, grid, name in ((x, self.x, self.names[0]), (y, self.y, self.names[1])):
+            value = float(value)
+            lo, hi = float(np.min(grid)), float(np.max(grid))
+            if not lo <= value <= hi:
+                raise ValueError(f"`{name}` = {value!r} lies outside the map's range [{lo}, {hi}]")
+            index.append(int(np.abs(np.asarray(grid) - value).argmin()))
+        c, r = index
+        cell = {self.names[0]: float(self.x[c]), self.names[1]: float(self.y[r]),
+                "code": self.code[r, c]}
+        cell.update({k: v[r, c] for k, v in self.layers.items()})
+        return cell
+
     def to_frame(self):
         """Long table: one row per grid point."""
         import pandas as pd
@@ -94,7 +122,7 @@ def stability_map_q(q1, q2) -> StabilityMap:
     """3-DOF sign-forcing map on the grid ``q1 x q2`` (Fig. 4, Table 2, Fig. 5).
 
     Layers: ``alpha``/``beta``/``gamma`` hold ``"-"`` (attracting planar saddle),
-    ``"+"`` (repelling) or ``""`` (no saddle in that plane); ``growth_alpha`` etc. hold
+    ``"+"`` (repelling) or ``""`` (no saddle in that plane); ``ratio_alpha`` etc. hold
     the out-of-plane eigenvalue in units of the out-of-plane decay rate.
 
     Examples
@@ -106,20 +134,20 @@ def stability_map_q(q1, q2) -> StabilityMap:
     x, y = as_positive_vector(q1, "q1"), as_positive_vector(q2, "q2")
     code = np.empty((y.size, x.size), dtype=object)
     layers = {name: np.empty((y.size, x.size), dtype=object) for name in ("alpha", "beta", "gamma")}
-    layers.update({f"growth_{name}": np.full((y.size, x.size), np.nan) for name in ("alpha", "beta", "gamma")})
+    layers.update({f"ratio_{name}": np.full((y.size, x.size), np.nan) for name in ("alpha", "beta", "gamma")})
     for r, b in enumerate(y):
         for c, a in enumerate(x):
             qm = q_matrix_from_q([a, b])
-            code[r, c] = code_from_growth(sign_axial_growth(qm))
+            code[r, c] = code_from_eigenvalues(sign_axial_eigenvalue_ratios(qm))
             for pair, name in PLANE_LETTERS.items():
                 out_mode = ({1, 2, 3} - set(pair)).pop()
-                g = planar_saddle_growth(qm, pair, out_mode)
-                layers[f"growth_{name}"][r, c] = g
+                g = planar_saddle_eigenvalue_ratio(qm, pair, out_mode)
+                layers[f"ratio_{name}"][r, c] = g
                 layers[name][r, c] = "" if np.isnan(g) else ("-" if g < 0 else "+")
     return StabilityMap(x, y, ("q1", "q2"), code, layers)
 
 
-def stability_map_q_tilde(q2, q4, q_tilde_other=0.5) -> StabilityMap:
+def stability_map_q_tilde(q_tilde2, q_tilde4, q_tilde_other=0.5) -> StabilityMap:
     """4-DOF Heaviside map on the grid ``q~2 x q~4`` with ``q~1 = q~3 = q_tilde_other < 1`` (Fig. 8(d)).
 
     Layer ``category``: ``"mode 2"``, ``"mode 4"``, ``"bistable"`` or ``"none"``.
@@ -129,7 +157,7 @@ def stability_map_q_tilde(q2, q4, q_tilde_other=0.5) -> StabilityMap:
     >>> stability_map_q_tilde([1.66, 1.23], [1.23, 1.77]).layers["category"].tolist()
     [['mode 2', 'bistable'], ['bistable', 'mode 4']]
     """
-    x, y = as_positive_vector(q2, "q2"), as_positive_vector(q4, "q4")
+    x, y = as_positive_vector(q_tilde2, "q_tilde2"), as_positive_vector(q_tilde4, "q_tilde4")
     other = float(q_tilde_other)
     if not 0 < other < 1:
         raise ValueError("`q_tilde_other` must lie in (0, 1): modes 1 and 3 stay below threshold")
@@ -138,7 +166,7 @@ def stability_map_q_tilde(q2, q4, q_tilde_other=0.5) -> StabilityMap:
     names = {"SS": "bistable", "SU": "mode 2", "US": "mode 4", "UU": "none"}
     for r, b in enumerate(y):
         for c, a in enumerate(x):
-            full = code_from_growth(heaviside_axial_growth([other, a, other, b]))
+            full = code_from_eigenvalues(heaviside_axial_eigenvalue_ratios([other, a, other, b]))
             code[r, c] = full
             category[r, c] = names[full[1] + full[3]]
-    return StabilityMap(x, y, ("q2", "q4"), code, {"category": category})
+    return StabilityMap(x, y, ("q_tilde2", "q_tilde4"), code, {"category": category})

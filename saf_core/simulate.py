@@ -18,12 +18,13 @@ from . import _kernel
 from ._switched import SwitchedSystem, build_switched_system, evaluate_segments
 from ._validation import as_positive_scalar
 from .chain import Chain
-from .critical import axial_amplitudes
-from .forcing import SignForcing
+from .forcing import forcing_scale
 
-#: A trajectory is declared diverged once the size of its state exceeds this many
-#: times the reference scale (largest of: the initial state, the forcing's natural
-#: amplitude scale); growth (Heaviside q~ >= 2) is reported, never overflowed.
+#: The divergence rule (:func:`divergence_bounds`, shared with :mod:`saf_core.basins`):
+#: a trajectory is declared diverged once the size of its state exceeds a factor times
+#: the reference scale -- the larger of its initial state and a reference size.
+#: :func:`simulate` uses this factor and the forcing's natural amplitude scale, so growth
+#: (Heaviside q~ >= 2) is reported, never overflowed.
 DIVERGENCE_FACTOR = 1e6
 #: Default guard against Zeno behaviour: this many times the number of half periods
 #: of the fastest eigenvalue in the time span (plus a floor).
@@ -134,28 +135,20 @@ def _as_t_span(t_span):
     return t0, t1
 
 
-def forcing_scale(ch: Chain, forcing) -> float:
-    """Natural amplitude scale of the forcing (physical displacement units).
+def divergence_bounds(sys: SwitchedSystem, X0: np.ndarray, scale: float,
+                      factor: float = DIVERGENCE_FACTOR) -> np.ndarray:
+    """The divergence rule: per-trajectory bound on ``vnorm*sum|z|`` (see the kernel).
 
-    Sign forcing: the largest single-mode amplitude ``4 eps Phi_nk/(beta pi omega_k^3)``
-    (Section 2.3.1) times the largest mode-shape entry; Heaviside: ``|x0|``."""
-    if isinstance(forcing, SignForcing):
-        return float(np.max(axial_amplitudes(ch, forcing)) * np.max(np.abs(ch.modes)))
-    return abs(float(getattr(forcing, "x0", 0.0)))
-
-
-def divergence_bounds(sys: SwitchedSystem, ch: Chain, forcing, X0: np.ndarray,
-                      bound=None) -> np.ndarray:
-    """Per-trajectory bound on ``vnorm*sum|z|`` (see the kernel) beyond which a run is
-    declared diverged."""
-    n_ics = X0.shape[0]
-    if bound is not None:
-        b = as_positive_scalar(bound, "divergence_bound")
-        return np.full(n_ics, b)
+    ``factor * max(|X0 - Xeq|_inf, scale) * (1 + vnorm)`` for each initial state (row of
+    ``X0``), i.e. ``factor`` times the larger of the start's size and the reference
+    ``scale`` (1 when both vanish).  :func:`simulate` uses :data:`DIVERGENCE_FACTOR` and
+    :func:`saf_core.forcing.forcing_scale`; a basin study uses its own factor and the
+    sampling radius (:data:`saf_core.basins.BASIN_DIVERGENCE_FACTOR`).
+    """
     size = np.max(np.abs(X0 - sys.Xeq[0]), axis=1)
-    ref = np.maximum(size, forcing_scale(ch, forcing))
+    ref = np.maximum(size, scale)
     ref = np.where(ref > 0, ref, 1.0)
-    return DIVERGENCE_FACTOR * ref * (1 + sys.vnorm)
+    return factor * ref * (1 + sys.vnorm)
 
 
 def default_max_switches(sys: SwitchedSystem, duration: float) -> int:
@@ -241,20 +234,20 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
             or max_switches < 1:
         raise ValueError(f"`max_switches` must be a positive integer, got {max_switches!r}")
     X = np.concatenate([x0, v0])
-    bound = divergence_bounds(sys, ch, forcing, X[None], divergence_bound)[0]
+    bound = (as_positive_scalar(divergence_bound, "divergence_bound") if divergence_bound is not None
+             else divergence_bounds(sys, X[None], forcing_scale(ch, forcing))[0])
     r, surf = _kernel.choose_region(X, sys.A, sys.b, sys.gvec, sys.gconst)
     seg_t = [np.array([t0])]
     seg_X = [X[None].copy()]
     seg_r = [np.array([r])]
     t = t0
     n_sw = 0
-    args = sys.kernel
     while True:
         rec_t = np.empty(_RECORD_CHUNK)
         rec_X = np.empty((_RECORD_CHUNK, 2 * n))
         rec_r = np.empty(_RECORD_CHUNK, dtype=np.int64)
         status, t, r, surf, n_sw, n_rec, _nw, _tf, _tl = _kernel.advance(
-            X, t, t1, r, surf, *args, bound, int(max_switches), n_sw, math.inf,
+            X, t, t1, r, surf, sys.kernel, bound, int(max_switches), n_sw, math.inf,
             rec_t, rec_X, rec_r)
         seg_t.append(rec_t[:n_rec])
         seg_X.append(rec_X[:n_rec])

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._executor import executor_for
+from ._validation import as_count
 from .basins import basin_fractions
 from .chain import Chain
 from .critical import stability_code
@@ -34,15 +36,16 @@ TEXT_COLUMNS = ("code", "modes_reached", "error")
 
 # -- builders ---------------------------------------------------------------------
 @dataclass(frozen=True)
-class QPoint:
-    """Build ``(Chain.from_q(point, beta), SignForcing(eps))`` for a point ``(q1, .., q_{n-1})``.
+class ChainFromQ:
+    """Builder: ``point -> (Chain.from_q(point, beta), SignForcing(eps))`` for a point
+    ``(q1, .., q_{n-1})`` of a sweep.
 
     ``design`` holds extra keyword arguments of :func:`saf_core.design.design_for_q`.
 
     Examples
     --------
-    >>> from saf_core.sweeps import QPoint
-    >>> ch, forcing = QPoint(beta=0.02, eps=0.02)((0.5,))
+    >>> from saf_core.sweeps import ChainFromQ
+    >>> ch, forcing = ChainFromQ(beta=0.02, eps=0.02)((0.5,))
     >>> round(float(ch.q[0]), 10), forcing.eps
     (0.5, 0.02)
     """
@@ -59,8 +62,8 @@ class QPoint:
 
 
 @dataclass(frozen=True)
-class QTildePoint:
-    """Build a Heaviside chain whose ``q~`` at the 1-based ``modes`` equal the point and
+class ChainFromQTilde:
+    """Builder: ``point -> (chain, HeavisideForcing)``, a chain whose ``q~`` at the 1-based ``modes`` equal the point and
     whose other entries stay free (below 1, as for Fig. 8: ``n=4, modes=(2, 4)``)."""
 
     n: int = 4
@@ -198,7 +201,7 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     points : iterable of float or sequence of float
         The grid, e.g. ``[(q1, q2), ...]``.
     build : callable
-        ``point -> (chain, forcing)``, e.g. :class:`QPoint` or :class:`QTildePoint`.
+        ``point -> (chain, forcing)``, e.g. :class:`ChainFromQ` or :class:`ChainFromQTilde`.
         A ``ValueError`` (such as an unreachable design) is recorded in the row's
         ``error`` column.
     study : callable, optional
@@ -223,9 +226,9 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     Examples
     --------
     >>> from concurrent.futures import ThreadPoolExecutor
-    >>> from saf_core.sweeps import sweep, QPoint, CodeStudy
+    >>> from saf_core.sweeps import sweep, ChainFromQ, CodeStudy
     >>> with ThreadPoolExecutor(1) as pool:
-    ...     df = sweep([(0.3,), (1.0,), (3.0,)], QPoint(), CodeStudy(), executor=pool,
+    ...     df = sweep([(0.3,), (1.0,), (3.0,)], ChainFromQ(), CodeStudy(), executor=pool,
     ...                store=None, progress=False)
     >>> df["code"].tolist()
     ['SU', 'SS', 'US']
@@ -261,31 +264,22 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
         return pd.DataFrame(ordered)
 
     if todo:
-        if n_workers is not None and (isinstance(n_workers, bool) or
-                                      not isinstance(n_workers, int) or n_workers < 1):
-            raise ValueError(f"`n_workers` must be a positive integer, got {n_workers!r}")
-        own = executor is None
-        if own:
-            executor = ProcessPoolExecutor(max_workers=n_workers or os.cpu_count() or 1)
-        elif hasattr(executor, "get_executor"):
-            executor = executor.get_executor()
-        if not hasattr(executor, "submit"):
-            raise ValueError("`executor` must be a concurrent.futures.Executor or a dask Client")
+        if n_workers is not None:
+            n_workers = as_count(n_workers, "n_workers")
         futures = {}
-        try:
-            futures = {executor.submit(_evaluate, p, build, study): p for p in todo}
-            with tqdm(total=len(pts), initial=len(pts) - len(todo), unit="point",
-                      disable=not progress, desc="sweep") as bar:
-                for fut in as_completed(futures):
-                    p = futures[fut]
-                    row = fut.result()
-                    rows[p] = {**dict(zip(names, p)), **row}
-                    if path is not None:
-                        _write_store(frame(), path)
-                    bar.update(1)
-        finally:
-            for fut in futures:
-                fut.cancel()
-            if own:
-                executor.shutdown(wait=True, cancel_futures=True)
+        with executor_for(executor, ProcessPoolExecutor, n_workers or os.cpu_count() or 1) as pool:
+            try:
+                futures = {pool.submit(_evaluate, p, build, study): p for p in todo}
+                with tqdm(total=len(pts), initial=len(pts) - len(todo), unit="point",
+                          disable=not progress, desc="sweep") as bar:
+                    for fut in as_completed(futures):
+                        p = futures[fut]
+                        row = fut.result()
+                        rows[p] = {**dict(zip(names, p)), **row}
+                        if path is not None:
+                            _write_store(frame(), path)
+                        bar.update(1)
+            finally:
+                for fut in futures:
+                    fut.cancel()
     return frame().reset_index(drop=True)

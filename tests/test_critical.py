@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from scipy import optimize, special
 
 import saf_core as saf
-from saf_core.critical import heaviside_delta_hat, planar_saddle_growth
+from saf_core.critical import heaviside_delta_hat, planar_saddle_eigenvalue_ratio
 from saf_core.maps import stability_code_from_q, stability_code_from_q_tilde
 
 SIGN = saf.SignForcing(eps=0.02)
@@ -103,7 +103,7 @@ def test_out_of_plane_eigenvalue_eq_9_matches_numerical_jacobian(q):
             J = sf.jacobian(point.amplitudes)
             lam = point.out_of_plane_eigenvalues[0]
             assert lam == pytest.approx(J[out_mode - 1, out_mode - 1], rel=1e-5)
-            growth = planar_saddle_growth(ch.q_matrix, pair, out_mode)
+            growth = planar_saddle_eigenvalue_ratio(ch.q_matrix, pair, out_mode)
             assert lam == pytest.approx(growth * ch.decay_rates[out_mode - 1], rel=1e-10)
             assert point.label[-1] == ("-" if lam < 0 else "+")
 
@@ -112,9 +112,9 @@ def test_eq_10_limits_of_the_out_of_plane_sign():
     # plane (1,2) saddle born at q1 -> 0.5 (delta -> inf): sign(q2/q1 - 2); at q1 -> 2: sign(q2 - 2)
     for q2 in (0.3, 0.99, 1.01, 1.8):
         qm = saf.maps.q_matrix_from_q([0.5 + 1e-9, q2])
-        assert np.sign(planar_saddle_growth(qm, (1, 2), 3)) == np.sign(q2 / 0.5 - 2)
+        assert np.sign(planar_saddle_eigenvalue_ratio(qm, (1, 2), 3)) == np.sign(q2 / 0.5 - 2)
         qm = saf.maps.q_matrix_from_q([2 - 1e-9, q2])
-        assert np.sign(planar_saddle_growth(qm, (1, 2), 3)) == np.sign(q2 - 2)
+        assert np.sign(planar_saddle_eigenvalue_ratio(qm, (1, 2), 3)) == np.sign(q2 - 2)
 
 
 def test_amplitude_bounds_reduce_to_eq_11():

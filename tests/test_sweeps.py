@@ -9,16 +9,16 @@ import pandas as pd
 import pytest
 
 import saf_core as saf
-from saf_core.sweeps import BasinStudy, CodeStudy, QPoint, QTildePoint, read_store, sweep
+from saf_core.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
 
 POINTS_2DOF = [(0.3,), (1.0,), (3.0,)]
 
 
 class CountingBuild:
-    """QPoint that counts its calls and can fail at one point (an 'interruption')."""
+    """ChainFromQ that counts its calls and can fail at one point (an 'interruption')."""
 
     def __init__(self, fail_at=None):
-        self.inner = QPoint(beta=0.02, eps=0.02)
+        self.inner = ChainFromQ(beta=0.02, eps=0.02)
         self.calls = []
         self.fail_at = fail_at
         self.lock = threading.Lock()
@@ -36,7 +36,7 @@ class CountingBuild:
 
 def test_codes_match_direct_evaluation(tmp_path):
     with ThreadPoolExecutor(2) as pool:
-        df = sweep(POINTS_2DOF, QPoint(), CodeStudy(), executor=pool,
+        df = sweep(POINTS_2DOF, ChainFromQ(), CodeStudy(), executor=pool,
                    store=tmp_path / "codes.csv", progress=False)
     assert list(df["q1"]) == [0.3, 1.0, 3.0]
     for q, code in zip(df["q1"], df["code"]):
@@ -71,7 +71,7 @@ def test_csv_and_parquet_stores_round_trip(tmp_path):
     frames = []
     for name in ("a.csv", "a.parquet"):
         with ThreadPoolExecutor(1) as pool:
-            sweep(POINTS_2DOF, QPoint(), CodeStudy(), executor=pool, store=tmp_path / name,
+            sweep(POINTS_2DOF, ChainFromQ(), CodeStudy(), executor=pool, store=tmp_path / name,
                   progress=False)
         frames.append(read_store(tmp_path / name))
     pd.testing.assert_frame_equal(frames[0], frames[1], check_dtype=False)
@@ -94,24 +94,24 @@ def test_unreachable_point_is_recorded_once(tmp_path):
 
 def test_default_process_pool_runs_basin_study(tmp_path):
     study = BasinStudy(n_ics=12, seed=0)
-    df = sweep([(0.3,), (3.0,)], QPoint(), study, n_workers=2, store=tmp_path / "b.parquet",
+    df = sweep([(0.3,), (3.0,)], ChainFromQ(), study, n_workers=2, store=tmp_path / "b.parquet",
                progress=False)
     fractions = df[[c for c in df.columns if c.startswith("f_")]]
     np.testing.assert_allclose(fractions.sum(axis=1), 1.0)
     # eq. 6-7: q < 0.5 only mode 1 stable, q > 2 only mode 2
     assert df["modes_reached"].tolist() == ["1", "2"]
     assert df["code"].tolist() == ["SU", "US"]
-    direct = saf.basin_fractions(*QPoint()((0.3,)), n_ics=12, seed=0, progress=False)
+    direct = saf.basin_fractions(*ChainFromQ()((0.3,)), n_ics=12, seed=0, progress=False)
     assert df["f_mode1"][0] == direct.fractions[1]
 
 
 def test_q_tilde_builder_fixes_the_requested_entries():
-    ch, forcing = QTildePoint(n=4, modes=(2, 4))((1.5, 1.2))
+    ch, forcing = ChainFromQTilde(n=4, modes=(2, 4))((1.5, 1.2))
     qt = ch.q_tilde(forcing.eps)
     np.testing.assert_allclose(qt[[1, 3]], [1.5, 1.2], rtol=1e-9)
     assert qt[0] < 1 and qt[2] < 1 and forcing.x0 == 0.03
     with pytest.raises(ValueError, match="`point`"):
-        QTildePoint()((1.5,))
+        ChainFromQTilde()((1.5,))
 
 
 def test_dask_local_cluster(tmp_path):
@@ -119,9 +119,9 @@ def test_dask_local_cluster(tmp_path):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        df = sweep(POINTS_2DOF, QPoint(), CodeStudy(), executor=client,
+        df = sweep(POINTS_2DOF, ChainFromQ(), CodeStudy(), executor=client,
                    store=tmp_path / "dask.parquet", progress=False)
-        ch, forcing = QPoint()((1.0,))
+        ch, forcing = ChainFromQ()((1.0,))
         on_dask = saf.basin_fractions(ch, forcing, n_ics=8, executor=client, progress=False)
     local = saf.basin_fractions(ch, forcing, n_ics=8, progress=False)
     np.testing.assert_array_equal(on_dask.labels, local.labels)
@@ -141,7 +141,7 @@ def test_dask_local_cluster(tmp_path):
     (dict(n_workers=0), "`n_workers`"),
 ])
 def test_bad_input(kwargs, match):
-    args = dict(points=POINTS_2DOF, build=QPoint(), study=CodeStudy(), store=None,
+    args = dict(points=POINTS_2DOF, build=ChainFromQ(), study=CodeStudy(), store=None,
                 progress=False)
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
@@ -152,4 +152,4 @@ def test_store_from_another_sweep_is_refused(tmp_path):
     store = tmp_path / "x.csv"
     pd.DataFrame({"other": [1.0]}).to_csv(store, index=False)
     with pytest.raises(ValueError, match="`store`"):
-        sweep(POINTS_2DOF, QPoint(), CodeStudy(), store=store, progress=False)
+        sweep(POINTS_2DOF, ChainFromQ(), CodeStudy(), store=store, progress=False)
