@@ -203,6 +203,41 @@ def plot_critical_points(ax, points, plane=(0, 1), *, mirror=True, ms=7):
             ax.plot([x], [y], ls="none", ms=ms, zorder=4, **_point_style(p))
 
 
+def plot_amplitude_plane(ax, chain, forcing, plane=(0, 1), *, mirror=True, extent=1.3, ms=9,
+                         points=None):
+    """The critical points of ``(chain, forcing)`` in the plane of two modal amplitudes.
+
+    Draws the single-mode points and the mixed-mode points of the pair ``plane``
+    (0-based modes; :func:`saf_core.critical.axial_points`, :func:`~saf_core.critical.mixed_points`)
+    with :func:`plot_critical_points`, the origin as an open dot, and axis limits of
+    ``extent`` times each mode's single-mode amplitude ``A_k*``: symmetric with the
+    mirrored copies (``mirror=True``), else the first quadrant only.
+
+    Returns
+    -------
+    CriticalPoints
+        The points drawn (``points`` if given), e.g. for their labels.
+    """
+    from .critical import axial_amplitudes, axial_points, mixed_points
+
+    i, j = plane
+    if points is None:
+        points = axial_points(chain, forcing) + mixed_points(chain, forcing, modes=(i + 1, j + 1))
+    plot_critical_points(ax, points, plane=plane, mirror=mirror, ms=ms)
+    ax.plot([0], [0], "o", mfc="white", color="k")
+    A_star = np.nan_to_num(axial_amplitudes(chain, forcing))
+    fallback = A_star.max() if A_star.max() > 0 else 1.0   # a mode without a cycle
+    for k, set_lim in ((i, ax.set_xlim), (j, ax.set_ylim)):
+        size = A_star[k] if A_star[k] > 0 else fallback
+        set_lim(-extent * size if mirror else -0.05 * size, extent * size)
+    if mirror:
+        ax.axhline(0, color="0.8", lw=0.8)
+        ax.axvline(0, color="0.8", lw=0.8)
+    ax.set_xlabel(f"$A_{i + 1}$")
+    ax.set_ylabel(f"$A_{j + 1}$")
+    return points
+
+
 def plot_phase_portrait(ax, sf, extent, *, points=(), plane=(0, 1), n_grid: int = 41,
                         density: float = 1.1, others=None):
     """Slow-flow phase portrait in a plane of modal amplitudes (Fig 2, lower row).

@@ -16,11 +16,12 @@ EPS = 0.02
 
 @functools.lru_cache(maxsize=None)
 def chain_for_q(q):
-    """A chain for (q1, q2) whose frequencies stay well clear of internal resonances.
+    """A chain for (q1, q2) whose frequency ratios keep at least 10% from every odd integer.
 
-    The designer's default keeps frequency ratios 2% away from odd integers; averaging
-    over independent phases needs ratios well away from 1 (close modes beat slowly), so
-    ask for the widest band the designer can meet."""
+    Averaging over independent phases needs ratios well away from 1 and from the odd
+    harmonics of the relay force (close modes beat slowly), so ask for the widest of
+    20/15/10% the designer can meet: its default would settle for a 2% margin when no
+    wider one admits a chain."""
     for tol in (0.2, 0.15, 0.1):
         try:
             return saf.Chain.from_q(q, beta=BETA, resonance_tol=tol)
@@ -175,9 +176,54 @@ def test_sss_reaches_all_three_with_standard_errors():
     ch = chain_for_q((1.14, 1.19))
     bf = saf.basin_fractions(ch, saf.SignForcing(EPS), n_ics=100, seed=2, progress=False)
     assert reached(bf) == {1, 2, 3} and bf.counts[0] == 0
+    rng = np.random.default_rng(0)
     for k in (1, 2, 3):
-        f = bf.counts[k] / 100
-        assert bf.fractions[k] == f and bf.stderr[k] == pytest.approx(np.sqrt(f * (1 - f) / 100))
+        # brute-force count over the per-IC labels
+        assert bf.counts[k] == sum(1 for label in bf.labels.tolist() if label == k)
+        assert bf.fractions[k] == bf.counts[k] / len(bf.labels)
+        # the standard error is the spread of the fraction over repeated studies: draw
+        # 20000 studies of 100 ICs with this basin's probability and measure it
+        spread = np.std(rng.binomial(100, bf.fractions[k], size=20_000) / 100)
+        assert bf.stderr[k] == pytest.approx(spread, rel=0.03)
+
+
+class FinalAmplitudeLabeller:
+    """A user labeller: the mode with the largest final modal amplitude, whatever it does."""
+
+    def __init__(self, ch):
+        self.ch = ch
+
+    def label_states(self, x, v, frequency):
+        A = saf.modal_amplitudes((np.asarray(x).T, np.asarray(v).T), self.ch).T
+        return np.argmax(A, axis=1) + 1
+
+
+def test_a_user_labeller_replaces_the_limit_cycle_test():
+    ch = chain_for_q((0.1, 0.1))
+    F = saf.SignForcing(EPS)
+    settings = saf.BasinSettings(t_max=2.0, window=1.0, settle=False)
+    bf = saf.basin_fractions(ch, F, n_ics=12, seed=1, progress=False, settings=settings,
+                             labeller=FinalAmplitudeLabeller(ch))
+    expected = np.argmax(bf.amplitudes, axis=1) + 1    # the labeller's rule, from the result
+    np.testing.assert_array_equal(bf.labels, expected)
+    assert np.all(bf.t_final == pytest.approx(2.0 * bf.decay_time)) and bf.t_max == 2.0
+    # the default labeller is the LimitCycleLabeller with the same tolerances
+    default = saf.LimitCycleLabeller(ch, F)
+    x, v = ch.from_modal(np.array([saf.axial_amplitudes(ch, F)[0], 0, 0]), np.zeros(3))
+    assert default.label_states(x[None], v[None], [ch.omega[0]]).tolist() == [1]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(settings=saf.BasinSettings(), t_max=3.0), "`settings`"),
+    (dict(settings={"t_max": 3.0}), "`settings`"),
+    (dict(labeller=object()), "`labeller`"),
+    (dict(labeller=saf.LimitCycleLabeller(chain_for_q((0.1, 0.1)), saf.SignForcing(EPS)),
+          amp_rtol=0.2), "`labeller`"),
+])
+def test_settings_and_labeller_conflicts(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        saf.basin_fractions(chain_for_q((0.1, 0.1)), saf.SignForcing(EPS), n_ics=4,
+                            progress=False, **kwargs)
 
 
 def test_process_pool_and_threads_agree_and_settling_only_saves_time():

@@ -172,7 +172,7 @@ def test_table_4_sdof_existence_on_both_sides(q_tilde, exists):
 def test_heaviside_negative_offset_decays():
     ch = saf.Chain([1.0], [1.0], beta=0.02)
     forcing = saf.HeavisideForcing(eps=1.67 * 0.02, x0=-0.03)  # Fig. 10(c)-(d)
-    assert saf.axial_points(ch, forcing) == [] and saf.trivial_point(ch, forcing).stable
+    assert len(saf.axial_points(ch, forcing)) == 0 and saf.trivial_point(ch, forcing).stable
 
 
 def test_eqs_13_14_thresholds_on_both_sides():
@@ -237,3 +237,20 @@ def test_trivial_solution_stable_iff_every_q_tilde_below_one(q_tilde, stable):
     J = sf.jacobian(A)
     assert np.allclose(np.diag(J), saf.trivial_point(ch, forcing).eigenvalues, rtol=1e-6)
     assert np.all(np.linalg.eigvals(J).real < 0) == stable == saf.trivial_point(ch, forcing).stable
+
+
+def test_points_are_frozen_and_tabulate_as_a_collection():
+    import dataclasses
+
+    ch = saf.Chain.from_q([1.14, 1.19], beta=BETA)
+    points = saf.axial_points(ch, SIGN) + saf.mixed_points(ch, SIGN, modes=(1, 2))
+    assert isinstance(points, saf.CriticalPoints) and len(points) == 4
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        points[-1].label = "changed"
+    frame = points.to_frame()
+    assert frame["modes"].tolist() == [(1,), (2,), (3,), (1, 2)]
+    assert frame["label"].iloc[-1] == points[-1].label and points[-1].label[:5] == "alpha"
+    assert saf.CriticalPoints(list(points)[:2]).to_frame().shape[0] == 2
+    assert ([] + points)[0] is points[0]
+    with pytest.raises(TypeError, match="`points`"):
+        saf.CriticalPoints([1, 2])

@@ -24,8 +24,38 @@ def test_q_map_agrees_with_designed_chains_and_table_1():
                     ((2.678, 0.744), "USU"), ((0.1, 1.389), "SUS"), ((0.422, 3), "UUS"),
                     ((1.711, 3), "USS")]:  # the paper's seven cases (Figs. 6, 9)
         ch = saf.Chain.from_q(q, beta=0.02)
-        assert saf.stability_code(ch, SIGN) == code == stability_code_from_q(q)
+        assert stability_code_from_q(q) == code
+        assert saf.stability_code(ch, SIGN) == code == numerical_code(ch)
         assert stability_map_q([q[0]], [q[1]]).code[0, 0] == code
+
+
+def numerical_jacobian(sf, A):
+    """Finite-difference Jacobian of the slow flow's right-hand side at ``A``: central
+    differences along active modes, one-sided into ``A_j > 0`` along inactive ones
+    (amplitudes are non-negative)."""
+    h = 1e-6 * np.max(A)
+    J = np.empty((A.size, A.size))
+    for j in range(A.size):
+        up, down = A.copy(), A.copy()
+        up[j] += h
+        if A[j] > 0:
+            down[j] -= h
+            J[:, j] = (sf.rhs(up) - sf.rhs(down)) / (2 * h)
+        else:
+            J[:, j] = (sf.rhs(up) - sf.rhs(A)) / h
+    return J
+
+
+def numerical_code(ch):
+    """Stability code from the eigenvalues of the numerical Jacobian at each axial point."""
+    sf = saf.SlowFlow(ch, SIGN)
+    letters = []
+    for k, a_star in enumerate(saf.axial_amplitudes(ch, SIGN)):
+        A = np.zeros(ch.n)
+        A[k] = a_star
+        lam = np.real(np.linalg.eigvals(numerical_jacobian(sf, A)))
+        letters.append("S" if np.all(lam < 0) else "U")
+    return "".join(letters)
 
 
 def test_planar_saddle_layers_follow_table_2_and_chain_eigenvalues():
@@ -51,6 +81,21 @@ def test_q_tilde_map_matches_heaviside_chains_at_fig_8_points():
         assert saf.stability_code(ch, forcing) == m.code[r, c]
     assert m.layers["category"][0, 0] == "mode 2" and m.layers["category"][2, 2] == "mode 4"
     assert m.layers["category"][1, 1] == "bistable"
+
+
+def test_at_looks_up_the_nearest_cell_and_refuses_points_outside():
+    q1, q2 = np.array([0.1, 1.067, 2.678]), np.array([0.1, 0.422, 0.744])
+    m = stability_map_q(q1, q2)
+    assert m.at(1.067, 0.422)["code"] == m.code[1, 1] == "SSU"
+    cell = m.at(1.0, 0.7)                              # nearest: (1.067, 0.744)
+    assert (cell["q1"], cell["q2"], cell["code"]) == (1.067, 0.744, m.code[2, 1])
+    assert cell["alpha"] == m.layers["alpha"][2, 1]
+    t = stability_map_q_tilde([1.23, 1.66], [1.23, 1.77])
+    assert t.names == ("q_tilde2", "q_tilde4") and t.at(1.66, 1.23)["category"] == "mode 2"
+    with pytest.raises(ValueError, match="`q1`"):
+        m.at(3.0, 0.2)
+    with pytest.raises(ValueError, match="`q_tilde4`"):
+        t.at(1.5, 1.0)
 
 
 def test_to_frame_is_long_format():
