@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .critical import axial_amplitudes, axial_points, mixed_points
+
 
 def _spring(ax, x0, x1, y, coils=5, height=0.12, **kw):
     xs = np.linspace(x0, x1, 4 * coils + 3)
@@ -218,8 +220,6 @@ def plot_amplitude_plane(ax, chain, forcing, plane=(0, 1), *, mirror=True, exten
     CriticalPoints
         The points drawn (``points`` if given), e.g. for their labels.
     """
-    from .critical import axial_amplitudes, axial_points, mixed_points
-
     i, j = plane
     if points is None:
         points = axial_points(chain, forcing) + mixed_points(chain, forcing, modes=(i + 1, j + 1))
