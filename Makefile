@@ -3,11 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-FIDELITY ?= ci
+# `make book` builds the paper's studies; `make book FIDELITY=ci` is the quick preview
+# (make test always builds at ci fidelity, see tests/_book_build.py).
+FIDELITY ?= paper
 # npm's own record of an install from package-lock.json (the book's vendored JavaScript)
 NODE_STAMP := node_modules/.package-lock.json
 
-.PHONY: install test bench book lab clean
+.PHONY: install test bench bench-book book lab clean system-deps
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -24,23 +26,36 @@ install: $(STAMP)
 $(NODE_STAMP): package.json package-lock.json
 	npm ci --no-audit --no-fund --loglevel=error
 
+# The book's browser tests drive Debian's Chromium and the build vendors JavaScript with
+# npm: install them with apt-get when they are missing and we may (root), otherwise stop
+# at once with the command to run -- before the minutes of the Python install.
+system-deps:
+	@sh tools/system_deps.sh chromium npm
+
 # The book tests (tests/test_book*.py) build the book themselves, so `test` needs the
 # JavaScript that the build vendors.
-test: $(STAMP) $(NODE_STAMP)
+test: system-deps $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest -q
 
-# Execute every notebook with papermill (FIDELITY=ci|paper) into _build/staging and
+# Execute every notebook with papermill (FIDELITY=paper|ci) into _build/staging and
 # build _build/html with jupyter-book -W -n --keep-going. Open _build/html/index.html.
+# Executed notebooks are cached under _build/cache/ (keyed by code, saf_core, fidelity
+# and the pinned environment), independent notebooks run in parallel on every core.
 book: $(STAMP) $(NODE_STAMP)
 	$(PY) tools/build_book.py --fidelity $(FIDELITY)
 
-# Run the notebooks interactively (as root, e.g. in a container, Jupyter needs --allow-root).
+# Run the notebooks interactively (as root, e.g. in a container, Jupyter needs --allow-root);
+# jupyterlab-myst (book extra) renders the MyST roles and directives of the prose.
 LAB_ARGS ?= $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=book $(LAB_ARGS)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks
+
+# Fresh build of the book, then a rebuild after a prose edit, timed (minutes: not in bench).
+bench-book: $(STAMP) $(NODE_STAMP)
+	$(PY) tools/bench_book.py --fidelity $(FIDELITY)
 
 clean:
 	rm -rf _build .pytest_cache

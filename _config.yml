@@ -28,7 +28,6 @@ html:
   use_repository_button: false
   use_issues_button: false
   use_edit_page_button: false
-  extra_footer: "Recomputed with <code>saf_core</code>; every number in the prose is glued from the executed notebooks."
 
 launch_buttons:
   notebook_interface: jupyterlab
@@ -42,6 +41,9 @@ repository:
   path_to_book: ""
 
 sphinx:
+  # tools/sphinx_ext/, copied into the staging folder by tools/build_book.py
+  local_extensions:
+    saf_book_html: _ext
   extra_extensions:
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon
@@ -69,7 +71,13 @@ sphinx:
       "../vendor/widgets-assets-path.js": {}
       "../vendor/require.min.js": {}
       "../vendor/embed-amd.js": {"data-jupyter-widgets-cdn-only": "true"}
+    # The light/dark switch starts from the reader's system setting.
+    html_context:
+      default_mode: auto
+    # These theme options replace the ones Jupyter Book derives from `html:`, so the
+    # footer text lives here.
     html_theme_options:
+      extra_footer: "Recomputed with <code>saf_core</code>; every number in the prose is glued from the executed notebooks."
       use_download_button: true
       use_fullscreen_button: true
       show_toc_level: 2

@@ -1,8 +1,10 @@
 """One build of the book per test session, shared by the tests/test_book*.py files.
 
-The build runs ``tools/build_book.py`` at ci fidelity into ``_build/test/`` (so a
-``make book FIDELITY=paper`` result in ``_build/html`` is left alone).  Set
-``SAF_BOOK_REUSE=1`` to reuse an existing test build while iterating on the tests.
+The build runs ``tools/build_book.py`` at ci fidelity into ``_build/test/`` (so the
+paper-fidelity ``make book`` result in ``_build/html`` is left alone).  Its execution cache
+lives there too (``_build/test/_build/cache/ci``): a second run re-executes only the
+notebooks whose code, ``saf_core`` or environment changed.  Set ``SAF_BOOK_REUSE=1`` to
+reuse an existing test build as it is while iterating on the tests.
 """
 from __future__ import annotations
 

@@ -1,7 +1,10 @@
 """Headless Chromium (Debian's package, driven by Playwright) reads the built book.
 
 Checks, with the network cut off: math is typeset by the vendored MathJax, every image
-has decoded (naturalWidth > 0), and moving a static slider changes the frame shown.
+has decoded (naturalWidth > 0), moving a static slider changes the frame shown, no page
+logs a console error or throws, the table-of-contents and page-contents buttons open
+what they name on a phone and on a desktop, the footer shows, and every display
+equation fits its column at 390 px and 1400 px.
 """
 from __future__ import annotations
 
@@ -43,10 +46,15 @@ def browser():
     shutil.rmtree(profile, ignore_errors=True)
 
 
-def open_page(browser, path: Path):
-    """Open a built page; any request that is not to a local file fails the test."""
+def open_page(browser, path: Path, errors: list | None = None):
+    """Open a built page; any request that is not to a local file fails the test.
+    Console errors and uncaught exceptions are appended to ``errors`` if given."""
     page = browser.new_page()
     external = []
+    if errors is not None:
+        page.on("console", lambda msg: errors.append(f"console: {msg.text[:300]}")
+                if msg.type == "error" else None)
+        page.on("pageerror", lambda exc: errors.append(f"pageerror: {str(exc)[:300]}"))
 
     def guard(route):
         url = route.request.url
@@ -125,3 +133,250 @@ def test_static_slider_switches_frames(browser, html_root):
     assert before and after and after != before
     assert readout_after != readout_before
     assert external == []
+
+
+def book_pages(html_root: Path) -> list[Path]:
+    """Every page of the book (theme templates copied into _static/ are not pages)."""
+    return sorted(p for p in html_root.rglob("*.html") if "_static" not in p.relative_to(html_root).parts)
+
+
+def settle(page, path: Path) -> None:
+    """Wait until MathJax has typeset the page and, on widget pages, the widgets render."""
+    text = path.read_text()
+    if 'class="math' in text:
+        page.wait_for_function("() => window.MathJax && MathJax.startup && MathJax.startup.promise"
+                               " && document.querySelectorAll('div.math:not(:has(mjx-container))').length === 0",
+                               timeout=30000)
+    if "application/vnd.jupyter.widget-view+json" in text:
+        page.locator(".widget-slider, .widget-readout").first.wait_for(state="attached", timeout=60000)
+    page.wait_for_timeout(300)  # late errors of asynchronous scripts
+
+
+def test_no_console_errors_on_any_page(browser, html_root):
+    pages = book_pages(html_root)
+    assert len(pages) > 5
+    found = {}
+    for path in pages:
+        errors: list[str] = []
+        page, external = open_page(browser, path, errors)
+        settle(page, path)
+        page.close()
+        if errors or external:
+            found[str(path.relative_to(html_root))] = errors + external
+    assert found == {}
+
+
+def test_error_collector_sees_errors(browser, tmp_path):
+    # The collector itself: a page that throws and one that logs an error are both caught.
+    bad = tmp_path / "bad.html"
+    bad.write_text("<html><body><script>console.error('boom')</script>"
+                   "<script>const A = 1;</script><script>const A = 2;</script></body></html>")
+    errors: list[str] = []
+    page, _ = open_page(browser, bad, errors)
+    page.wait_for_timeout(200)
+    page.close()
+    assert any("boom" in e for e in errors) and any("already been declared" in e for e in errors)
+
+
+SHOWN = """(selector) => {
+    // Is some link of `selector` on screen and not covered by anything else?
+    for (const a of document.querySelectorAll(selector)) {
+        const r = a.getBoundingClientRect();
+        if (r.width < 1 || r.height < 1) continue;
+        const x = r.left + Math.min(r.width / 2, 20), y = r.top + r.height / 2;
+        if (x < 0 || y < 0 || x > innerWidth || y > innerHeight) continue;
+        const top = document.elementFromPoint(x, y);
+        if (top && (top === a || a.contains(top))) return true;
+    }
+    return false;
+}"""
+TOC_LINKS = ".bd-sidebar-primary .bd-docs-nav a"
+CONTENTS_LINKS = ".bd-sidebar-secondary .bd-toc-nav a"
+
+
+def visible_button(page, selector: str):
+    buttons = page.locator(selector)
+    for i in range(buttons.count()):
+        if buttons.nth(i).is_visible():
+            return buttons.nth(i)
+    return None
+
+
+def shown(page, selector: str) -> bool:
+    return page.evaluate(SHOWN, selector)
+
+
+def click_until(page, button, selector: str, want: bool) -> bool:
+    button.click()
+    try:
+        page.wait_for_function(f"(s) => ({SHOWN})(s) === {str(want).lower()}", arg=selector, timeout=3000)
+    except Exception:
+        pass
+    return shown(page, selector)
+
+
+@pytest.mark.parametrize("width", [390, 800, 1000, 1400])
+def test_navigation_buttons_open_what_they_name(browser, html_root, width):
+    path = html_root / "book" / "03_two_dof.html"
+    page, external = open_page(browser, path)
+    page.set_viewport_size({"width": width, "height": 900})
+    page.wait_for_timeout(500)
+    # one bar of buttons above the article: no theme header with a second search box
+    headers = page.evaluate("() => [...document.querySelectorAll('.bd-header')]"
+                            ".filter(h => h.getBoundingClientRect().height > 1).length")
+    searches = page.evaluate("() => [...document.querySelectorAll('.search-button-field, .search-button,"
+                             " form.bd-search input')].filter(e => e.offsetParent !== null"
+                             " && e.getBoundingClientRect().width > 0).length")
+    # the table of contents (☰)
+    toc = visible_button(page, ".primary-toggle")
+    assert toc is not None, "no visible ☰ button"
+    if shown(page, TOC_LINKS):      # wide screens show it: the button hides it, then back
+        assert not click_until(page, toc, TOC_LINKS, False), "☰ did not hide the contents"
+        page.wait_for_timeout(400)
+    toc = visible_button(page, ".primary-toggle")
+    assert click_until(page, toc, TOC_LINKS, True), "☰ did not show the table of contents"
+    page.keyboard.press("Escape")
+    page.reload(wait_until="load")
+    page.wait_for_timeout(300)
+    # the page contents: a button where it is folded away, shown beside the text otherwise
+    contents = visible_button(page, ".secondary-toggle")
+    if contents is not None:
+        assert click_until(page, contents, CONTENTS_LINKS, True), "page-contents button did nothing"
+    else:
+        assert shown(page, CONTENTS_LINKS), "page contents neither shown nor behind a button"
+    page.close()
+    assert headers == 0 and searches <= 1, (headers, searches)
+    assert external == []
+
+
+def test_extra_footer_shows(browser, html_root):
+    page, external = open_page(browser, html_root / "book" / "01_overview.html")
+    footer = page.locator(".extra_footer")
+    assert footer.count() == 1
+    footer.scroll_into_view_if_needed()
+    assert footer.is_visible() and "saf_core" in footer.inner_text()
+    page.close()
+
+
+MATH_OVERFLOW = """() => [...document.querySelectorAll('div.math')].map(div => {
+    const mj = div.querySelector('mjx-container');
+    const column = div.closest('.bd-article').getBoundingClientRect();
+    const style = getComputedStyle(div.closest('.bd-article'));
+    const left = column.left + parseFloat(style.paddingLeft), right = column.right - parseFloat(style.paddingRight);
+    let lo = Infinity, hi = -Infinity;
+    for (const el of mj.querySelectorAll('mjx-math, mjx-mtd, mjx-mlabeledtr mjx-mtd, mjx-tag, mjx-labels')) {
+        const r = el.getBoundingClientRect();
+        if (r.width > 0) { lo = Math.min(lo, r.left); hi = Math.max(hi, r.right); }
+    }
+    const scrolls = mj.scrollWidth > mj.clientWidth + 1 || div.scrollWidth > div.clientWidth + 1;
+    const label = (div.querySelector('.eqno') || {}).textContent || div.id || div.textContent.slice(0, 40);
+    return {label: label.replace('#', ''), width: Math.round(hi - lo), column: Math.round(right - left),
+            fits: !scrolls && lo >= left - 1 && hi <= right + 1};
+}).filter(m => !m.fits)"""
+
+
+@pytest.mark.parametrize("width", [390, 1400])
+def test_display_math_fits_the_column(browser, html_root, width):
+    pages = [p for p in book_pages(html_root) if '<div class="math' in p.read_text()]
+    assert pages
+    too_wide = {}
+    for path in pages:
+        page, _ = open_page(browser, path)
+        page.set_viewport_size({"width": width, "height": 900})
+        settle(page, path)
+        page.wait_for_timeout(300)  # MathJax re-lays out after the resize
+        bad = page.evaluate(MATH_OVERFLOW)
+        page.close()
+        if bad:
+            too_wide[path.name] = [f"{m['label']}: {m['width']} px > {m['column']} px" for m in bad]
+    assert too_wide == {}
+
+
+SHOWN_IMAGES = """async () => {
+    const out = [];
+    const figures = '.bd-article .cell_output img, .bd-article figure img, .bd-article .jupyter-widgets img';
+    for (const img of document.querySelectorAll(figures)) {
+        if (img.offsetParent === null || img.naturalWidth === 0) continue;  // hidden frames
+        let data = null;
+        if (!img.currentSrc.startsWith('file:')) {   // widget frames: blob: or data: URLs
+            const buf = new Uint8Array(await (await fetch(img.currentSrc)).arrayBuffer());
+            let s = '';
+            for (let i = 0; i < buf.length; i += 8192) s += String.fromCharCode(...buf.subarray(i, i + 8192));
+            data = btoa(s);
+        }
+        out.push({src: img.currentSrc, natural: img.naturalWidth,
+                  shown: img.getBoundingClientRect().width, data: data});
+    }
+    return out;
+}"""
+#: Smallest text a reader should have to read, in CSS pixels.
+MIN_TEXT_CSS_PX = 10.0
+
+
+def smallest_text_on_screen(image: dict) -> float | None:
+    """CSS-pixel size of the image's smallest text as shown: the pixel size the figure
+    wrote into its PNG (saf_core.plotting.FONT_KEY) scaled by shown / natural width."""
+    import base64
+    import io
+    from urllib.parse import unquote, urlparse
+
+    from PIL import Image
+
+    from saf_core.book.figures import FONT_KEY
+
+    if image["data"] is not None:
+        raw = base64.b64decode(image["data"])
+    else:
+        raw = Path(unquote(urlparse(image["src"]).path)).read_bytes()
+    png = Image.open(io.BytesIO(raw))
+    png.load()  # text chunks after the image data are read with it
+    text_px = png.info.get(FONT_KEY)
+    if text_px is None:
+        return None
+    return float(text_px) * image["shown"] / image["natural"]
+
+
+def test_figure_text_size_reader(tmp_path):
+    # The reading itself, on a figure drawn with 8 pt ticks at 90 dpi (10 px in the PNG),
+    # shown at half its width: 5 CSS px.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from saf_core.book.figures import figure_png
+
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.tick_params(labelsize=8)
+    ax.set_xlabel("x", fontsize=12)
+    png = tmp_path / "f.png"
+    png.write_bytes(figure_png(fig, dpi=90))
+    assert smallest_text_on_screen({"data": None, "src": png.as_uri(), "natural": 200, "shown": 100}) \
+        == pytest.approx(5.0)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9 phase B: the multi-panel figures (1x4 rows, "
+                   "11-16 inch wide) are shown shrunk to the 784 px column; they are resized "
+                   "into grids after issue 7's restructuring of the notebooks")
+@pytest.mark.parametrize("width", [1400])
+def test_figure_text_is_legible(browser, html_root, width):
+    pages = [p for p in book_pages(html_root) if "<img" in p.read_text()
+             or "application/vnd.jupyter.widget-view+json" in p.read_text()]
+    assert pages
+    small, unknown, seen = [], [], 0
+    for path in pages:
+        page, _ = open_page(browser, path)
+        page.set_viewport_size({"width": width, "height": 900})
+        settle(page, path)
+        for image in page.evaluate(SHOWN_IMAGES):
+            seen += 1
+            size = smallest_text_on_screen(image)
+            where = f"{path.name}: {image['src'][-40:]} ({image['natural']} px shown at {image['shown']:.0f})"
+            if size is None:
+                unknown.append(where)
+            elif size < MIN_TEXT_CSS_PX:
+                small.append(f"{where}: text {size:.1f} CSS px")
+        page.close()
+    assert seen > 10
+    assert unknown == [], "figures without a recorded text size"
+    assert small == []

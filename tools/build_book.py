@@ -8,17 +8,25 @@ Layout under ``ROOT/_build`` (ROOT is the repository unless ``--root`` says othe
 * ``records/``   one JSON file per notebook with the values it recorded
   (:mod:`saf_core.book.records`), compared against ``tests/notebook_references/`` by the tests;
 * ``timings.json`` execution time of each notebook (also shown in the book);
+* ``cache/``     executed notebooks and their records, keyed by what decides their outputs
+  (see :func:`cache_key`); a rebuild re-executes only notebooks whose key changed;
 * ``html/``      the built book: open ``html/index.html``.
+
+Rebuilds are incremental: staged files are rewritten only when their content changes, so
+Sphinx re-reads only the pages whose text or outputs changed (``--fresh`` starts over).
 
 Usage::
 
     python tools/build_book.py [--fidelity ci|paper] [--root DIR] [--jobs N] [--no-html]
+                               [--no-cache] [--fresh]
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -55,26 +63,176 @@ def ensure_node_modules() -> Path:
     return modules
 
 
-def stage(root: Path) -> Path:
-    """Fresh staging copy of the book sources plus vendored JavaScript."""
+def write_if_changed(path: Path, data: bytes) -> bool:
+    """Write ``data`` unless ``path`` already holds it (its mtime then stays, and Sphinx
+    does not re-read it).  Returns whether the file was written."""
+    if path.exists() and path.read_bytes() == data:
+        return False
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data)
+    return True
+
+
+def stage(root: Path, fresh: bool = False, source: Path = REPO) -> Path:
+    """Staging copy of the book sources plus vendored JavaScript.
+
+    Files whose content did not change keep their modification time; files no longer in
+    the sources (``source``: the folder with _config.yml, _toc.yml and book/) are removed.
+    Executed notebooks are written later (:func:`execute_all`); a notebook's source is
+    staged next to the staging folder (:func:`source_copy`).
+    """
     staging = root / "_build" / "staging"
-    if staging.exists():
+    if fresh and staging.exists():
         shutil.rmtree(staging)
-    staging.mkdir(parents=True)
+    staging.mkdir(parents=True, exist_ok=True)
+    wanted: dict[Path, bytes] = {}
     for name in BOOK_FILES:
-        shutil.copy2(REPO / name, staging / name)
-    shutil.copytree(REPO / "book", staging / "book",
-                    ignore=shutil.ignore_patterns(".ipynb_checkpoints", "__pycache__"))
+        wanted[staging / name] = (source / name).read_bytes()
+    for src in sorted((source / "book").rglob("*")):
+        rel = src.relative_to(source)
+        if src.is_dir() or {".ipynb_checkpoints", "__pycache__"} & set(rel.parts):
+            continue
+        wanted[staging / rel] = src.read_bytes()
     modules = ensure_node_modules()
     vendor = staging / "_vendor" / "vendor"
-    vendor.mkdir(parents=True)
     for src, dst in VENDOR:
-        shutil.copy2(modules / src, vendor / dst)
-    shutil.copy2(REPO / "tools" / "widgets-assets-path.js", vendor / "widgets-assets-path.js")
+        wanted[vendor / dst] = (modules / src).read_bytes()
+    wanted[vendor / "widgets-assets-path.js"] = (REPO / "tools" / "widgets-assets-path.js").read_bytes()
+    ext_dir = REPO / "tools" / "sphinx_ext"
+    for ext in sorted(ext_dir.rglob("*")):
+        if ext.is_file() and "__pycache__" not in ext.parts:
+            wanted[staging / "_ext" / ext.relative_to(ext_dir)] = ext.read_bytes()
     for font in (modules / VENDOR_FONT_DIR).iterdir():
         if font.suffix in {".woff", ".woff2", ".ttf", ".eot", ".svg"}:
-            shutil.copy2(font, vendor / font.name)
+            wanted[vendor / font.name] = font.read_bytes()
+    # A notebook (and the timings page) is staged twice: its source (the cache key reads
+    # it) and the page Sphinx reads, written by execute_all (write_timings_page) once
+    # executed.  Only the source is written here.
+    pages = {path for path in wanted if path.suffix == ".ipynb" or path.name == "execution_times.md"}
+    for path, data in wanted.items():
+        if path in pages:
+            write_if_changed(source_copy(staging, path), data)
+        else:
+            write_if_changed(path, data)
+    keep = set(wanted)
+    for old in [p for p in staging.rglob("*") if p.is_file()]:
+        if old not in keep:
+            old.unlink()
     return staging
+
+
+def source_copy(staging: Path, page: Path) -> Path:
+    """Where the unexecuted source of the staged notebook ``page`` is kept (outside the
+    staging folder, which Sphinx reads)."""
+    return staging.parent / "sources" / page.relative_to(staging)
+
+
+# ---------------------------------------------------------------------------------------
+# Execution cache
+# ---------------------------------------------------------------------------------------
+#: Bump to invalidate every cache entry (e.g. when the merging of outputs changes).
+CACHE_VERSION = "1"
+
+
+def _digest(*parts) -> str:
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(part if isinstance(part, bytes) else str(part).encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def environment_fingerprint() -> str:
+    """The pinned environment: constraints.txt, pyproject.toml, Python and platform."""
+    return _digest((REPO / "constraints.txt").read_bytes(), (REPO / "pyproject.toml").read_bytes(),
+                   sys.version, platform.machine(), platform.system())
+
+
+def package_fingerprint(package: Path | None = None) -> str:
+    """Every file of ``saf_core`` (path and content): its code and any data it reads."""
+    package = package or REPO / "saf_core"
+    files = sorted(p for p in package.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    return _digest(*[part for f in files for part in (f.relative_to(package).as_posix(), f.read_bytes())])
+
+
+def code_fingerprint(notebook: Path) -> str:
+    """The code cells of a notebook and its kernel: prose and cell tags do not change
+    what a notebook computes, so editing them does not re-execute it."""
+    import nbformat
+
+    nb = nbformat.read(notebook, as_version=4)
+    code = [c.source for c in nb.cells if c.cell_type == "code"]
+    return _digest(KERNEL, *code)
+
+
+def cache_key(notebook: Path, fidelity: str, *, env: str, package: str, inputs: str = "") -> str:
+    """Key of an executed notebook: its code, the ``saf_core`` source, the fidelity, the
+    pinned environment and (for summary pages) the records they read."""
+    return _digest(CACHE_VERSION, code_fingerprint(notebook), package, fidelity, env, inputs)[:32]
+
+
+def merge_outputs(fresh: Path, executed: Path, out: Path) -> None:
+    """Write to ``out`` the notebook ``fresh`` carrying the outputs of ``executed``.
+
+    ``executed`` is an earlier papermill run of a notebook with the same code cells (the
+    cache key guarantees it); its outputs, papermill's injected parameters cell and its
+    notebook metadata (the widget state lives there) are moved onto ``fresh``'s prose.
+    """
+    import nbformat
+
+    new = nbformat.read(fresh, as_version=4)
+    old = nbformat.read(executed, as_version=4)
+    injected = [c for c in old.cells if "injected-parameters" in c.metadata.get("tags", [])]
+    old_code = [c for c in old.cells if c.cell_type == "code" and c not in injected]
+    new_code = [c for c in new.cells if c.cell_type == "code"]
+    if [c.source for c in old_code] != [c.source for c in new_code]:
+        raise RuntimeError(f"cache entry {executed} does not match {fresh}")
+    for n, o in zip(new_code, old_code):
+        n.outputs, n.execution_count = o.outputs, o.execution_count
+    if injected:
+        at = next((i for i, c in enumerate(new.cells) if "parameters" in c.metadata.get("tags", [])), -1)
+        new.cells.insert(at + 1, injected[0])
+    new.metadata = old.metadata
+    nbformat.write(new, out)
+
+
+class ExecutionCache:
+    """Executed notebooks, records and timings under ``<directory>/<stem>/<key>.*``, one
+    entry per notebook (a new key replaces the old one).  The build keeps one directory
+    per fidelity, so switching between ``ci`` and ``paper`` re-executes nothing twice."""
+
+    def __init__(self, directory: Path, enabled: bool = True):
+        self.directory = directory
+        self.enabled = enabled
+
+    def _files(self, stem: str, key: str) -> tuple[Path, Path, Path]:
+        base = self.directory / stem / key
+        return base.with_suffix(".ipynb"), base.with_suffix(".records.json"), base.with_suffix(".json")
+
+    def get(self, stem: str, key: str, *, fresh: bool = False):
+        """(executed notebook, records file or None, seconds), or None on a miss.  A
+        disabled cache misses, except for an entry ``fresh`` from this build."""
+        nb, records, meta = self._files(stem, key)
+        if not ((self.enabled or fresh) and nb.exists() and meta.exists()):
+            return None
+        seconds = json.loads(meta.read_text())["seconds"]
+        return nb, (records if records.exists() else None), seconds
+
+    def put(self, stem: str, key: str, executed: Path, records: Path, seconds: float) -> None:
+        nb, rec, meta = self._files(stem, key)
+        if nb.parent.exists():
+            shutil.rmtree(nb.parent)
+        nb.parent.mkdir(parents=True)
+        shutil.copy2(executed, nb)
+        if records.exists():
+            shutil.copy2(records, rec)
+        meta.write_text(json.dumps({"seconds": seconds}))
+
+    def last_seconds(self, stem: str) -> float:
+        """Execution time of the entry kept for ``stem`` (whatever its key), to schedule
+        the longest notebooks first."""
+        metas = [m for m in (self.directory / stem).glob("*.json") if not m.name.endswith(".records.json")]
+        return json.loads(metas[0].read_text())["seconds"] if metas else 0.0
 
 
 def toc_files(staging: Path) -> list[str]:
@@ -101,78 +259,111 @@ def toc_files(staging: Path) -> list[str]:
 def notebooks(staging: Path) -> list[Path]:
     """The notebooks of the table of contents, in file-name order."""
     paths = [staging / f"{name}.ipynb" for name in toc_files(staging)]
-    return sorted(p for p in paths if p.exists())
+    return sorted(p for p in paths if source_copy(staging, p).exists())
 
 
 def execute_one(args) -> tuple[str, float]:
-    """Execute one staged notebook in place with papermill; return (name, seconds)."""
-    path, fidelity, records_dir = args
+    """Execute a notebook with papermill into ``out``; return (stem, seconds)."""
+    source, out, cwd, fidelity, records_dir = args
     import papermill as pm
 
-    path = Path(path)
-    record_file = Path(records_dir) / f"{path.stem}.json"
+    stem = Path(source).stem
+    record_file = Path(records_dir) / f"{stem}.json"
     if record_file.exists():
         record_file.unlink()
     os.environ["SAF_BOOK_RECORDS"] = str(record_file)
     os.environ["SAF_BOOK_RECORDS_DIR"] = str(records_dir)
     start = time.perf_counter()
-    pm.execute_notebook(str(path), str(path), parameters={"FIDELITY": fidelity},
-                        kernel_name=KERNEL, cwd=str(path.parent), progress_bar=False,
+    pm.execute_notebook(str(source), str(out), parameters={"FIDELITY": fidelity},
+                        kernel_name=KERNEL, cwd=str(cwd), progress_bar=False,
                         log_output=False, request_save_on_cell_execute=False)
-    return path.stem, time.perf_counter() - start
+    return stem, time.perf_counter() - start
 
 
-def finish_notebook(path: Path, seconds: float, fidelity: str) -> None:
-    """Hide papermill's injected cell and add a footer with the execution time."""
+def finish_notebook(path: Path, seconds: float, fidelity: str):
+    """The notebook at ``path`` with the parameters cells (the notebook's and papermill's
+    injected one) hidden and a footer giving the execution time."""
     import nbformat
 
     nb = nbformat.read(path, as_version=4)
-    for cell in nb.cells:
+    for cell in nb.cells:  # the page states its fidelity in words, not as code
         tags = cell.metadata.setdefault("tags", [])
-        if "injected-parameters" in tags and "remove-cell" not in tags:
+        if {"injected-parameters", "parameters"} & set(tags) and "remove-cell" not in tags:
             tags.append("remove-cell")
     footer = nbformat.v4.new_markdown_cell(
         f"```{{note}}\nThis page was executed by papermill at fidelity `{fidelity}` "
         f"in {seconds:.1f} s (see [execution times](execution_times.md)).\n```")
     footer.metadata["tags"] = ["execution-time"]
+    footer.id = "execution-time"
     nb.cells.append(footer)
-    nbformat.write(nb, path)
+    return nb
 
 
 def write_timings_page(staging: Path, timings: dict[str, float], fidelity: str) -> None:
+    """Fill the execution-times page (its staged source) with the table of timings."""
     page = staging / "book" / "execution_times.md"
     rows = "\n".join(f"| [{name}]({name}.ipynb) | {sec:.1f} |" for name, sec in sorted(timings.items()))
     table = (f"Fidelity: `{fidelity}`; total {sum(timings.values()):.1f} s of notebook execution.\n\n"
              "| notebook | seconds |\n|---|---:|\n" + rows + "\n")
-    text = page.read_text()
+    text = source_copy(staging, page).read_text()
     if "<!-- TIMINGS -->" not in text:
         raise SystemExit(f"{page} lacks the <!-- TIMINGS --> placeholder")
-    page.write_text(text.replace("<!-- TIMINGS -->", table))
+    write_if_changed(page, text.replace("<!-- TIMINGS -->", table).encode())
 
 
-def execute_all(staging: Path, root: Path, fidelity: str, jobs: int, only: list[str]) -> dict:
+def records_digest(records_dir: Path, stems) -> str:
+    """Content of the records the summary pages read."""
+    files = [records_dir / f"{stem}.json" for stem in sorted(stems)]
+    return _digest(*[f.read_bytes() if f.exists() else b"-" for f in files])
+
+
+def execute_all(staging: Path, root: Path, fidelity: str, jobs: int, use_cache: bool = True) -> dict:
+    """Execute (or take from the cache) every notebook; returns a report per notebook:
+    ``{stem: {"seconds": s, "cached": bool}}`` where ``seconds`` is the execution time."""
+    import nbformat
+
     records_dir = root / "_build" / "records"
     records_dir.mkdir(parents=True, exist_ok=True)
-    if not only:  # a full build starts from no records, so none is left over from before
-        for old in records_dir.glob("*.json"):
-            old.unlink()
-    todo = [p for p in notebooks(staging) if not only or p.stem in only]
-    timings: dict[str, float] = {}
-    chapters = [p for p in todo if p.stem not in SUMMARY_NOTEBOOKS]
-    summaries = [p for p in todo if p.stem in SUMMARY_NOTEBOOKS]
+    work = root / "_build" / "executed"
+    work.mkdir(parents=True, exist_ok=True)
+    for old in records_dir.glob("*.json"):  # none is left over from an earlier build
+        old.unlink()
+    cache = ExecutionCache(root / "_build" / "cache" / fidelity, enabled=use_cache)
+    env, package = environment_fingerprint(), package_fingerprint()
+    pages = notebooks(staging)
+    report: dict[str, dict] = {}
+    chapters = [p for p in pages if p.stem not in SUMMARY_NOTEBOOKS]
+    summaries = [p for p in pages if p.stem in SUMMARY_NOTEBOOKS]
     # Worker processes keep the SAF_BOOK_RECORDS variable per notebook; the summaries
     # read the chapters' records, so they run once those are complete.
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
         for batch in (chapters, summaries):
-            work = [(str(p), fidelity, str(records_dir)) for p in batch]
-            for name, seconds in pool.map(execute_one, work):
-                log(f"executed {name} in {seconds:.1f} s")
-                timings[name] = seconds
-    for p in todo:
-        finish_notebook(p, timings[p.stem], fidelity)
-    (root / "_build" / "timings.json").write_text(
-        json.dumps({"fidelity": fidelity, "seconds": timings}, indent=1, sort_keys=True))
-    return timings
+            inputs = records_digest(records_dir, [c.stem for c in chapters]) if batch is summaries else ""
+            keys = {p.stem: cache_key(source_copy(staging, p), fidelity, env=env, package=package,
+                                      inputs=inputs) for p in batch}
+            misses = [p for p in batch if cache.get(p.stem, keys[p.stem]) is None]
+            misses.sort(key=lambda p: -cache.last_seconds(p.stem))  # longest first
+            todo = [(str(source_copy(staging, p)), str(work / p.name), str(p.parent), fidelity,
+                     str(records_dir)) for p in misses]
+            for stem, seconds in pool.map(execute_one, todo):
+                log(f"executed {stem} in {seconds:.1f} s")
+                cache.put(stem, keys[stem], work / f"{stem}.ipynb", records_dir / f"{stem}.json", seconds)
+            for p in batch:
+                cached = p not in misses
+                executed, records, seconds = cache.get(p.stem, keys[p.stem], fresh=not cached)
+                if cached:
+                    log(f"cached   {p.stem} (executed in {seconds:.1f} s)")
+                    if records is not None:
+                        shutil.copy2(records, records_dir / f"{p.stem}.json")
+                merged = work / f"{p.stem}.merged.ipynb"
+                merge_outputs(source_copy(staging, p), executed, merged)
+                nb = finish_notebook(merged, seconds, fidelity)
+                write_if_changed(p, nbformat.writes(nb).encode())
+                report[p.stem] = {"seconds": seconds, "cached": cached}
+    (root / "_build" / "timings.json").write_text(json.dumps(
+        {"fidelity": fidelity, "seconds": {k: v["seconds"] for k, v in report.items()},
+         "cached": sorted(k for k, v in report.items() if v["cached"])}, indent=1, sort_keys=True))
+    return report
 
 
 def build_html(staging: Path, root: Path) -> None:
@@ -188,22 +379,41 @@ def main(argv=None) -> int:
     ap.add_argument("--fidelity", default=os.environ.get("FIDELITY", "ci"), choices=FIDELITIES)
     ap.add_argument("--root", type=Path, default=REPO,
                     help="where _build/ goes (default: the repository)")
-    ap.add_argument("--jobs", type=int, default=2, help="notebooks executed in parallel")
-    ap.add_argument("--only", nargs="*", default=[], help="execute only these notebooks (stems)")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                    help="notebooks executed in parallel (default: the number of cores)")
     ap.add_argument("--no-html", action="store_true", help="execute only, skip jupyter-book")
+    ap.add_argument("--no-cache", action="store_true", help="re-execute every notebook")
+    ap.add_argument("--source", type=Path, default=REPO,
+                    help="folder holding _config.yml, _toc.yml and book/ (default: the repository)")
+    ap.add_argument("--fresh", action="store_true",
+                    help="start from an empty staging folder and HTML (the cache is kept)")
     args = ap.parse_args(argv)
     root = args.root.resolve()
     t0 = time.perf_counter()
-    staging = stage(root)
-    timings = execute_all(staging, root, args.fidelity, args.jobs, args.only)
-    write_timings_page(staging, timings, args.fidelity)
+    staging = stage(root, fresh=args.fresh, source=args.source.resolve())
+    report = execute_all(staging, root, args.fidelity, args.jobs, use_cache=not args.no_cache)
+    write_timings_page(staging, {k: v["seconds"] for k, v in report.items()}, args.fidelity)
+    t_exec = time.perf_counter() - t0
     if not args.no_html:
         html = root / "_build" / "html"
-        if html.exists():
-            shutil.rmtree(html)
+        # Sphinx's incremental build follows the pages, not the theme side: when the
+        # configuration, the extension (its CSS) or the vendored JavaScript change, the
+        # HTML is built from scratch.
+        layout_file = root / "_build" / "html-layout.sha256"
+        layout = _digest(*[p.read_bytes() for p in sorted(staging.rglob("*"))
+                           if p.is_file() and (p.suffix in {".yml"} or {"_ext", "_vendor"} & set(p.parts))])
+        if args.fresh or not layout_file.exists() or layout_file.read_text() != layout:
+            for old in (html, root / "_build" / ".doctrees"):
+                if old.exists():
+                    shutil.rmtree(old)
         build_html(staging, root)
+        layout_file.write_text(layout)
         log(f"open {html / 'index.html'}")
-    log(f"done in {time.perf_counter() - t0:.1f} s")
+    total = time.perf_counter() - t0
+    executed = sorted(k for k, v in report.items() if not v["cached"])
+    log(f"report: fidelity {args.fidelity}, {len(executed)} of {len(report)} notebooks executed "
+        f"({', '.join(executed) or 'none'}), {args.jobs} in parallel; execution stage "
+        f"{t_exec:.1f} s, HTML {total - t_exec:.1f} s, total {total:.1f} s")
     return 0
 
 

@@ -9,32 +9,12 @@ exactly as it does in a live notebook.
 """
 from __future__ import annotations
 
-import io
 from typing import Callable, Sequence
+
+from .figures import figure_png
 
 #: Resolution of slider frames: small PNGs keep the pages light.
 FRAME_DPI = 80
-
-
-def figure_png(fig, dpi: int = FRAME_DPI) -> bytes:
-    """PNG bytes of a matplotlib figure, which is then closed.
-
-    Examples
-    --------
-    >>> import matplotlib
-    >>> matplotlib.use("Agg")
-    >>> import matplotlib.pyplot as plt
-    >>> from saf_core.book.widgets import figure_png
-    >>> fig, ax = plt.subplots()
-    >>> figure_png(fig)[:4]
-    b'\\x89PNG'
-    """
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    return buf.getvalue()
 
 
 def _labels(values, fmt):
@@ -102,7 +82,7 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
     slider = widgets.SelectionSlider(
         options=list(zip(_labels(values, fmt), range(len(values)))),
         index=initial, description=description, continuous_update=True,
-        layout=widgets.Layout(width="28em"), style={"description_width": "initial"})
+        layout=widgets.Layout(width="100%", max_width="28em"), style={"description_width": "initial"})
     stack.selected_index = initial
     box = widgets.VBox([slider, stack])
     box.links = [widgets.jslink((slider, "index"), (stack, "selected_index"))]
@@ -150,7 +130,7 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
             raise ValueError(f"`initial` must index the values, got {initial}")
         sliders.append(widgets.SelectionSlider(
             options=list(zip(_labels(vals, fmt), range(len(vals)))), index=start,
-            description=desc, layout=widgets.Layout(width="28em"),
+            description=desc, layout=widgets.Layout(width="100%", max_width="28em"),
             style={"description_width": "initial"}))
     rows, links = [], []
     for v1 in values1:
