@@ -60,5 +60,7 @@ __all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult", "
             "InitialConditions", "LimitCycleLabeller", "basin_fractions", "label_attractor",
             "sample_initial_conditions"]
 from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
+from ._store import StoreError
 
-__all__ += ["BasinStudy", "CodeStudy", "ChainFromQ", "ChainFromQTilde", "read_store", "sweep"]
+__all__ += ["BasinStudy", "CodeStudy", "ChainFromQ", "ChainFromQTilde", "read_store", "sweep",
+            "StoreError"]

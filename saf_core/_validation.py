@@ -1,19 +1,64 @@
-"""Argument checks shared by the public constructors and functions.
+"""Argument checks shared by every public constructor and function (one place).
 
-Every check raises :class:`ValueError` whose message starts with the argument's
-name in backticks, so that callers (and tests) can match on it.
+Every check raises :class:`ValueError` (wrong value) or :class:`ArgumentTypeError`
+(wrong kind of object: a :class:`TypeError` that is also a ``ValueError``) whose
+message starts with the argument's own name in backticks, so that callers, the CLI
+and tests can match on it.  Checks never let a non-finite
+number, a complex number, a bool standing in for a number or a truncated float
+through silently.
+
+Threshold convention
+--------------------
+The paper's stability conditions are strict inequalities (``q_kj < 2``,
+``0.5 < q_ij < 2``, ``1 < q~ < 2``).  A ratio within :data:`THRESHOLD_ULPS` units in
+the last place of one of these thresholds is counted as *on* it
+(:func:`snap_to_thresholds`), and a value on a threshold satisfies none of the strict
+inequalities: the mode there is marginal -- its cycle is reported ``U`` (not
+asymptotically stable), the mixed-mode saddle does not exist.  Without this, the
+same nominal point decided differently depending on the path (``1/0.5`` is exactly
+2, a designed chain's ``q`` is 0.5 to 1e-13) and on the BLAS thread count.
 """
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
+
+#: Distance (in ulps of the threshold) within which a ratio counts as on the threshold.
+THRESHOLD_ULPS = 8
+
+
+class ArgumentTypeError(TypeError, ValueError):
+    """A wrong kind of argument.  A :class:`TypeError`, and a :class:`ValueError` too so
+    that ``except ValueError`` (the CLI, older callers) still sees every bad argument."""
+
+
+def _short(value, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _as_float_array(value, name, what="a sequence of numbers"):
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ArgumentTypeError(f"`{name}` must be {what}, got {_short(value)}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):     # ragged nesting
+        raise ValueError(f"`{name}` must be {what}, got {_short(value)}") from None
+    if raw.dtype.kind == "c":
+        raise ArgumentTypeError(f"`{name}` must be real, got complex values {_short(value)}")
+    if raw.dtype.kind == "b":
+        raise ArgumentTypeError(f"`{name}` must hold numbers, not booleans")
+    try:
+        return np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        raise ArgumentTypeError(f"`{name}` must be {what}, got {_short(value)}") from None
 
 
 def as_positive_vector(value, name: str, *, length: int | None = None) -> np.ndarray:
     """Return ``value`` as a 1-D float array of positive, finite entries."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be a sequence of numbers") from None
+    arr = _as_float_array(value, name)
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"`{name}` must be a non-empty 1-D sequence, got shape {arr.shape}")
     if length is not None and arr.size != length:
@@ -23,34 +68,95 @@ def as_positive_vector(value, name: str, *, length: int | None = None) -> np.nda
     return arr
 
 
-def as_positive_scalar(value, name: str) -> float:
-    """Return ``value`` as a positive, finite float."""
+def as_finite_array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
+    """Return ``value`` as a finite float array (of ``shape`` if given)."""
+    arr = _as_float_array(value, name, "an array of numbers")
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"`{name}` must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"`{name}` must be finite")
+    return arr
+
+
+def as_scalar(value, name: str) -> float:
+    """Return ``value`` as a real float (bool, complex, strings and None refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.ndarray)):
+        if isinstance(value, numbers.Complex) and not isinstance(value, numbers.Real):
+            raise ArgumentTypeError(f"`{name}` must be real, got {value!r}")
+        raise ArgumentTypeError(f"`{name}` must be a number, got {_short(value)}")
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be a number, got {value!r}") from None
-    if not np.isfinite(x) or x <= 0:
+    except (TypeError, ValueError):      # an ndarray of size != 1
+        raise ArgumentTypeError(f"`{name}` must be a number, got {_short(value)}") from None
+    return x
+
+
+def as_positive_scalar(value, name: str) -> float:
+    """Return ``value`` as a positive, finite float."""
+    x = as_scalar(value, name)
+    if not math.isfinite(x) or x <= 0:
         raise ValueError(f"`{name}` must be positive and finite, got {value!r}")
     return x
 
 
 def as_finite_scalar(value, name: str) -> float:
     """Return ``value`` as a finite float."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be a number, got {value!r}") from None
-    if not np.isfinite(x):
+    x = as_scalar(value, name)
+    if not math.isfinite(x):
         raise ValueError(f"`{name}` must be finite, got {value!r}")
     return x
 
 
+def as_scalar_in(value, name: str, lo: float, hi: float, *, closed: str = "neither") -> float:
+    """Return ``value`` as a float in the interval ``(lo, hi)``; ``closed`` in
+    ``{"neither", "left", "right", "both"}`` includes the ends."""
+    x = as_finite_scalar(value, name)
+    left = x >= lo if closed in ("left", "both") else x > lo
+    right = x <= hi if closed in ("right", "both") else x < hi
+    if not (left and right):
+        bra = "[" if closed in ("left", "both") else "("
+        ket = "]" if closed in ("right", "both") else ")"
+        raise ValueError(f"`{name}` must lie in {bra}{lo:g}, {hi:g}{ket}, got {value!r}")
+    return x
+
+
+def as_int(value, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """Return ``value`` as a Python int in ``[minimum, maximum]``; floats (even ``2.0``),
+    bools and strings are refused rather than truncated."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ArgumentTypeError(f"`{name}` must be an integer, got {_short(value)}")
+    v = int(value)
+    if minimum is not None and v < minimum:
+        what = {0: "a non-negative integer", 1: "a positive integer"}.get(
+            minimum, f"an integer >= {minimum}")
+        raise ValueError(f"`{name}` must be {what}, got {value!r}")
+    if maximum is not None and v > maximum:
+        raise ValueError(f"`{name}` must be an integer <= {maximum}, got {value!r}")
+    return v
+
+
+def as_seed(value, name: str = "seed") -> int:
+    """A reproducible random seed: a non-negative integer."""
+    return as_int(value, name, minimum=0)
+
+
+def as_bool(value, name: str) -> bool:
+    """Return ``value`` if it is a bool (a string such as ``'no'`` is not)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentTypeError(f"`{name}` must be True or False, got {_short(value)}")
+    return bool(value)
+
+
+def as_choice(value, name: str, choices) -> str:
+    """Return ``value`` if it is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"`{name}` must be one of {tuple(choices)}, got {value!r}")
+    return value
+
+
 def as_amplitudes(value, n: int, name: str = "A") -> np.ndarray:
     """Return modal amplitudes as a float array of shape ``(..., n)``, finite."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be an array of numbers") from None
+    arr = _as_float_array(value, name, "an array of numbers")
     if arr.ndim == 0 or arr.shape[-1] != n:
         raise ValueError(f"`{name}` must have shape (..., {n}), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -58,8 +164,47 @@ def as_amplitudes(value, n: int, name: str = "A") -> np.ndarray:
     return arr
 
 
-def as_count(value, name: str, minimum: int = 1) -> int:
-    """``value`` as an int ``>= minimum`` (bools and floats refused)."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def check_chain(chain, name: str = "chain"):
+    """``chain`` must be a :class:`saf_core.Chain`."""
+    from .chain import Chain
+
+    if not isinstance(chain, Chain):
+        raise ArgumentTypeError(f"`{name}` must be a saf_core.Chain, got {type(chain).__name__}")
+    return chain
+
+
+def check_forcing(forcing, name: str = "forcing"):
+    """``forcing`` must be a :class:`~saf_core.SignForcing` or :class:`~saf_core.HeavisideForcing`."""
+    from .forcing import HeavisideForcing, SignForcing
+
+    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
+        raise ArgumentTypeError(f"`{name}` must be a SignForcing or HeavisideForcing, "
+                        f"got {type(forcing).__name__}")
+    return forcing
+
+
+def check_chain_forcing(chain, forcing, chain_name: str = "chain"):
+    """Both checks above, in the order of the usual signature ``(chain, forcing)``."""
+    check_chain(chain, chain_name)
+    check_forcing(forcing)
+
+
+def snap_to_thresholds(values, thresholds, ulps: int = THRESHOLD_ULPS) -> np.ndarray:
+    """``values`` with every entry within ``ulps`` ulps of one of ``thresholds``
+    replaced by that threshold exactly (see the module's threshold convention).
+
+    Examples
+    --------
+    >>> snap_to_thresholds([0.5 * (1 + 1e-15), 0.6, 2 - 2e-16], (0.5, 1.0, 2.0)).tolist()
+    [0.5, 0.6, 2.0]
+    """
+    out = np.array(values, dtype=float, copy=True)
+    for t in thresholds:
+        near = np.abs(out - t) <= ulps * np.spacing(float(t))
+        out[near] = t
+    return out
+
+
+def as_count(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """``value`` as a count ``>= minimum`` (:func:`as_int`)."""
+    return as_int(value, name, minimum=minimum, maximum=maximum)

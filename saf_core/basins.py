@@ -23,7 +23,8 @@ from . import _kernel
 from ._switched import build_switched_system
 from ._executor import executor_for
 from ._validation import as_count as _as_count
-from ._validation import as_positive_scalar
+from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in, as_seed,
+                          check_chain, check_chain_forcing, check_forcing)
 from .chain import Chain
 from .critical import amplitude_bounds, axial_amplitudes
 from .forcing import HeavisideForcing, SignForcing
@@ -83,10 +84,11 @@ class InitialConditions:
         return pd.DataFrame(cols)
 
 
-def _check_forcing(forcing):
-    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
-        raise ValueError("`forcing` must be a SignForcing or HeavisideForcing, "
-                         f"got {type(forcing).__name__}")
+#: Longest run a basin study accepts, in slowest decay times.
+MAX_DECAY_TIMES = 1e6
+#: Largest number of initial conditions one call samples (about 1 GB of states at n = 8).
+MAX_ICS = 10_000_000
+
 
 
 def default_radius(ch: Chain, forcing) -> float:
@@ -127,14 +129,10 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
     >>> bool((ics.amplitudes[:2].sum(1) < ics.amplitudes[2:].sum(1)).all())
     True
     """
-    if not isinstance(ch, Chain):
-        raise ValueError(f"`chain` must be a saf_core.Chain, got {type(ch).__name__}")
-    _check_forcing(forcing)
-    n_ics = _as_count(n, "n")
-    if scheme not in SCHEMES:
-        raise ValueError(f"`scheme` must be one of {SCHEMES}, got {scheme!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"`seed` must be an integer, got {seed!r}")
+    check_chain_forcing(ch, forcing, "ch")
+    n_ics = as_int(n, "n", minimum=1, maximum=MAX_ICS)
+    as_choice(scheme, "scheme", SCHEMES)
+    seed = as_seed(seed)
     R = default_radius(ch, forcing) if radius is None else as_positive_scalar(radius, "radius")
     rng = np.random.default_rng(seed)
     dim = ch.n
@@ -154,6 +152,8 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
     y = A * np.cos(theta)
     yd = -A * ch.omega * np.sin(theta)
     x, v = ch.from_modal(y.T, yd.T)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        raise ValueError(f"`radius` {R!r} is too large: the initial states overflow")
     return InitialConditions(x=x.T.copy(), v=v.T.copy(), amplitudes=A, phases=theta,
                              radius=R, scheme=scheme)
 
@@ -253,9 +253,7 @@ class LimitCycleLabeller:
     other_factor: float = 3.0
 
     def __post_init__(self):
-        if not isinstance(self.chain, Chain):
-            raise ValueError(f"`chain` must be a saf_core.Chain, got {type(self.chain).__name__}")
-        _check_forcing(self.forcing)
+        check_chain_forcing(self.chain, self.forcing)
         for name in ("amp_rtol", "freq_rtol", "other_factor"):
             object.__setattr__(self, name, as_positive_scalar(getattr(self, name), name))
         A_star = axial_amplitudes(self.chain, self.forcing)
@@ -358,9 +356,10 @@ class BasinSettings:
     max_switches: int | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "t_max", as_positive_scalar(self.t_max, "t_max"))
+        object.__setattr__(self, "t_max", as_scalar_in(self.t_max, "t_max", 0.0, MAX_DECAY_TIMES,
+                                                       closed="right"))
         object.__setattr__(self, "window", as_positive_scalar(self.window, "window"))
-        object.__setattr__(self, "settle", bool(self.settle))
+        object.__setattr__(self, "settle", as_bool(self.settle, "settle"))
         object.__setattr__(self, "settle_checks", _as_count(self.settle_checks, "settle_checks"))
         if self.max_switches is not None:
             object.__setattr__(self, "max_switches", _as_count(self.max_switches, "max_switches"))
@@ -497,12 +496,19 @@ class BasinResult:
                              "stderr": [self.stderr[k] for k in keys]})
 
     def per_ic_frame(self):
-        """One row per initial condition: label, final amplitudes, frequency, t_final."""
+        """One row per initial condition: where it started (``A0_i, theta0_i, x0_i,
+        v0_i``) and its outcome (label, final amplitudes ``A_i``, frequency, t_final)."""
         import pandas as pd
 
         n = self.amplitudes.shape[1]
-        cols = {"label": self.labels, "frequency": self.frequency, "t_final": self.t_final,
-                "settled": self.settled, "n_switches": self.n_switches}
+        start = self.initial
+        cols = {}
+        for name, arr in (("A0_", start.amplitudes), ("theta0_", start.phases),
+                          ("x0_", start.x), ("v0_", start.v)):
+            cols.update({f"{name}{i + 1}": arr[:, i] for i in range(n)})
+        cols.update({"label": self.labels, "frequency": self.frequency,
+                     "t_final": self.t_final, "settled": self.settled,
+                     "n_switches": self.n_switches})
         cols.update({f"A{i + 1}": self.amplitudes[:, i] for i in range(n)})
         return pd.DataFrame(cols)
 
@@ -560,9 +566,8 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     >>> bf.fractions[1], bf.counts[0]
     (1.0, 0)
     """
-    if not isinstance(ch, Chain):
-        raise ValueError(f"`chain` must be a saf_core.Chain, got {type(ch).__name__}")
-    _check_forcing(forcing)
+    check_chain_forcing(ch, forcing, "ch")
+    progress = as_bool(progress, "progress")
     shorthand = {k: v for k, v in dict(t_max=t_max, window=window, settle=settle,
                                         settle_checks=settle_checks,
                                         max_switches=max_switches).items() if v is not None}
@@ -581,7 +586,9 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     elif not callable(getattr(labeller, "label_states", None)):
         raise ValueError("`labeller` must have a label_states(x, v, frequency) method")
     if ics is None:
-        ics = sample_initial_conditions(ch, forcing, n=n_ics, seed=seed, scheme=scheme)
+        ics = sample_initial_conditions(ch, forcing,
+                                        n=as_int(n_ics, "n_ics", minimum=1, maximum=MAX_ICS),
+                                        seed=seed, scheme=scheme)
     elif not isinstance(ics, InitialConditions):
         raise ValueError("`ics` must be an InitialConditions from sample_initial_conditions")
     elif ics.x.shape[1] != ch.n:
@@ -590,7 +597,7 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     N = X.shape[0]
     radius = float(ics.radius if ics.radius > 0 else default_radius(ch, forcing))
     if n_workers is not None:
-        n_workers = _as_count(n_workers, "n_workers")
+        n_workers = as_int(n_workers, "n_workers", minimum=1, maximum=1024)
     workers = n_workers or os.cpu_count() or 1
     n_blocks = min(N, 4 * workers) if workers > 1 else min(N, 8)
     blocks = np.array_split(np.arange(N), n_blocks)

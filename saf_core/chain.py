@@ -26,6 +26,12 @@ class AveragingValidityWarning(UserWarning):
     """The chain is outside the range where first-order averaging is trustworthy."""
 
 
+def q_matrix_from_ratios(q) -> np.ndarray:
+    """``q_ij = q_{1j}/q_{1i}`` from the paper's ``q_j = q_{1,j+1}`` (``q_11 = 1``)."""
+    full = np.r_[1.0, np.asarray(q, dtype=float)]
+    return full[None, :] / full[:, None]
+
+
 @dataclass(frozen=True, eq=False)
 class Chain:
     """Linear fixed-free chain with proportional damping ``C = beta*K`` (eq. 1).
@@ -62,6 +68,8 @@ class Chain:
     beta: float
     _omega: np.ndarray = field(init=False, repr=False)
     _modes: np.ndarray = field(init=False, repr=False)
+    #: ``("q", targets, None)`` or ``("q_tilde", targets, eps)`` for a designed chain.
+    _design: tuple | None = field(init=False, repr=False, default=None)
 
     def __post_init__(self):
         m = as_positive_vector(self.masses, "masses")
@@ -72,8 +80,21 @@ class Chain:
         object.__setattr__(self, "masses", m)
         object.__setattr__(self, "stiffnesses", k)
         object.__setattr__(self, "beta", beta)
-        w2, phi = modal_decomposition(m, k)
-        omega = np.sqrt(w2)
+        with np.errstate(all="ignore"):
+            try:
+                w2, phi = modal_decomposition(m, k)
+            except (ValueError, np.linalg.LinAlgError):   # overflow to inf inside LAPACK
+                w2 = phi = np.array([np.nan])
+            omega = np.sqrt(w2)
+            r = phi[-1] / omega
+            q = (r[None, :] / r[:, None]) ** 2
+            zeta = beta * omega / 2
+            decay = beta * omega**2 / 2
+        if not (all(np.all(np.isfinite(a)) for a in (omega, phi, q, zeta, decay))
+                and np.all(w2 > 0) and np.all(phi[-1] != 0) and np.all(decay > 0)):
+            raise ValueError(
+                "`masses`/`stiffnesses`/`beta` give non-finite or degenerate modal data "
+                f"(omega = {np.asarray(omega).tolist()}): scale them closer to 1")
         if omega.size > 1:
             gaps = np.diff(omega) / omega[1:]
             if np.any(gaps < REPEATED_FREQUENCY_GAP):
@@ -81,7 +102,6 @@ class Chain:
                     "`masses`/`stiffnesses` give (nearly) repeated natural frequencies "
                     f"{omega.tolist()}; averaging over independent modal phases needs distinct ones"
                 )
-        zeta = beta * omega / 2
         if np.any(zeta > LIGHT_DAMPING_LIMIT):
             warnings.warn(
                 f"modal damping ratios {np.round(zeta, 4).tolist()} exceed {LIGHT_DAMPING_LIMIT}: "
@@ -146,7 +166,14 @@ class Chain:
     @property
     def q_matrix(self) -> np.ndarray:
         """``q_ij = (Phi_nj*omega_i / (Phi_ni*omega_j))**2``; ``q_ij < 2`` keeps mode ``j``
-        from growing at the sign-forcing limit cycle of mode ``i`` (eqs. 6-7)."""
+        from growing at the sign-forcing limit cycle of mode ``i`` (eqs. 6-7).
+
+        A chain designed for ``q`` (:meth:`from_q`) reports the targets it was designed
+        for (met to 1e-10 by its modal data), so that its stability is decided exactly
+        as from the ``q`` values themselves, on any machine and thread count.
+        """
+        if self._design is not None and self._design[0] == "q":
+            return q_matrix_from_ratios(self._design[1])
         r = self.tip / self._omega
         return (r[None, :] / r[:, None]) ** 2
 
@@ -156,9 +183,25 @@ class Chain:
         return self.q_matrix[0, 1:].copy()
 
     def q_tilde(self, eps: float) -> np.ndarray:
-        """Heaviside-forcing ratios ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3)."""
+        """Heaviside-forcing ratios ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3).
+
+        A chain designed for ``q~`` at this ``eps`` (:meth:`from_q_tilde`) reports its
+        prescribed entries as the targets (met to 1e-10), free entries as computed.
+        """
         eps = as_positive_scalar(eps, "eps")
-        return self.tip**2 * eps / (self.beta * self._omega**2)
+        values = self.tip**2 * eps / (self.beta * self._omega**2)
+        if self._design is not None and self._design[0] == "q_tilde" and self._design[2] == eps:
+            targets = self._design[1]
+            given = np.isfinite(targets)
+            values[given] = targets[given]
+        return values
+
+    def _designed_for(self, kind: str, targets, eps=None) -> "Chain":
+        """Record the design targets (see :attr:`q_matrix`); returns ``self``."""
+        values = np.array([np.nan if t is None else float(t) for t in targets])
+        values.flags.writeable = False
+        object.__setattr__(self, "_design", (kind, values, None if eps is None else float(eps)))
+        return self
 
     def frequency_ratio_resonances(self, tol: float = 0.02, harmonics: str = "odd") -> list[tuple[int, int, int]]:
         """Mode pairs ``(i, j, k)`` (1-based) with ``omega_j/omega_i`` within ``tol`` of ``k``.

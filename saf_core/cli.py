@@ -11,8 +11,12 @@ Subcommands::
 A chain is given either physically (``--masses``/``--stiffnesses``) or by its modal
 ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed with
 :mod:`saf_core.design`; ``--resonance-tol 0.2`` keeps the designed frequencies well
-apart, which the averaged predictions need).  Bad arguments print one line on stderr
-and exit with code 2.
+apart, which the averaged predictions need).
+
+Exit codes: 0 done; 2 a bad argument (one line on stderr naming it, no usage block);
+1 an I/O failure (damaged or unwritable store, full disk; one line); 130 interrupted
+by Ctrl-C (one line; a sweep keeps its finished points and resumes when run again).
+No traceback is printed.
 """
 from __future__ import annotations
 
@@ -22,28 +26,51 @@ import sys
 import numpy as np
 
 CHAIN_HELP = "chain: --masses/--stiffnesses, or --q (sign) / --q-tilde (Heaviside)"
+DESIGN_HELP = "chain to design: --q (sign) or --q-tilde (Heaviside)"
+#: Largest sweep grid the CLI accepts (points); larger grids are split into several runs.
+MAX_GRID_POINTS = 100_000
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments: one line ``saf CMD: error: ...`` and exit 2, without the usage block."""
+
+    def error(self, message):
+        prog = self.prog if self.prog.startswith("saf") else f"saf {self.prog}"
+        self.exit(2, f"{prog}: error: {' '.join(message.split())}\n")
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid float value: {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
 
 
 def _float_or_free(text: str):
     if text in ("-", "free", "none", "None"):
         return None
     try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or '-', got {text!r}") from None
+        return _finite_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected a finite number or '-', got {text!r}") from None
 
 
 def _add_chain(p, physical=True):
-    g = p.add_argument_group(CHAIN_HELP)
+    g = p.add_argument_group(CHAIN_HELP if physical else DESIGN_HELP)
     if physical:
-        g.add_argument("--masses", type=float, nargs="+", metavar="M")
-        g.add_argument("--stiffnesses", type=float, nargs="+", metavar="K")
-    g.add_argument("--q", type=float, nargs="+", metavar="Q",
+        g.add_argument("--masses", type=_finite_float, nargs="+", metavar="M",
+                       help="masses m_1..m_n (m_n carries the forcing)")
+        g.add_argument("--stiffnesses", type=_finite_float, nargs="+", metavar="K",
+                       help="stiffnesses k_1..k_n (k_1 ties m_1 to the ground)")
+    g.add_argument("--q", type=_finite_float, nargs="+", metavar="Q",
                    help="sign-forcing ratios q_1..q_{n-1} (designs an n-mass chain)")
     g.add_argument("--q-tilde", type=_float_or_free, nargs="+", metavar="QT",
                    help="Heaviside ratios q~_1..q~_n, '-' for a free entry")
-    g.add_argument("--beta", type=float, default=0.02, help="damping C = beta*K (0.02)")
-    g.add_argument("--resonance-tol", type=float, default=None,
+    g.add_argument("--beta", type=_finite_float, default=0.02, help="damping C = beta*K (0.02)")
+    g.add_argument("--resonance-tol", type=_finite_float, default=None,
                    help="designs: keep frequency ratios this far from odd integers")
 
 
@@ -51,9 +78,19 @@ def _add_forcing(p, default=None):
     g = p.add_argument_group("forcing")
     g.add_argument("--forcing", choices=("sign", "heaviside"), default=default,
                    help="default: sign, or heaviside with --q-tilde")
-    g.add_argument("--eps", type=float, default=None,
+    g.add_argument("--eps", type=_finite_float, default=None,
                    help="forcing strength (0.02 sign, 0.05 Heaviside)")
-    g.add_argument("--x0", type=float, default=0.03, help="Heaviside offset x0 (0.03)")
+    g.add_argument("--x0", type=_finite_float, default=0.03, help="Heaviside offset x0 (0.03)")
+
+
+def _check_out(args, overwrite_exists=True):
+    """``--out``: known suffix, existing writable folder; checked before any work."""
+    from ._store import store_path
+
+    path = store_path(args.out, "out")
+    if not overwrite_exists and path.exists() and not args.overwrite:
+        raise ValueError(f"`out` {args.out!r} exists; pass --overwrite to replace it")
+    return path
 
 
 def _forcing_kind(args):
@@ -85,7 +122,7 @@ def _make_chain(args, forcing=None):
     options = _design_options(args)
     if args.q:
         return saf.Chain.from_q(args.q, beta=args.beta, **options)
-    eps = forcing.eps if forcing is not None else (args.eps or 0.05)
+    eps = forcing.eps if forcing is not None else (0.05 if args.eps is None else args.eps)
     return saf.Chain.from_q_tilde(args.q_tilde, eps=eps, beta=args.beta, **options)
 
 
@@ -137,6 +174,8 @@ def cmd_design(args, out):
 
     if args.q_tilde and args.eps is None:
         args.eps = 0.05
+    if args.eps is not None:
+        saf.HeavisideForcing(args.eps, 0.0)      # checks `eps` before designing
     ch = _make_chain(args)
     _print_chain(ch, out)
     print(f"masses: {' '.join(f'{v:.10g}' for v in ch.masses)}", file=out)
@@ -153,6 +192,7 @@ def cmd_design(args, out):
 def cmd_basins(args, out):
     import saf_core as saf
 
+    path = _check_out(args, overwrite_exists=False) if args.out else None
     forcing = _make_forcing(args)
     ch = _make_chain(args, forcing)
     bf = saf.basin_fractions(ch, forcing, n_ics=args.n_ics, seed=args.seed,
@@ -162,11 +202,15 @@ def cmd_basins(args, out):
           f"{saf.stability_code(ch, forcing)}; label k = mode-k limit cycle, 0 = other, "
           "-1 = diverged", file=out)
     print(bf.to_frame().to_string(index=False, float_format=lambda v: f"{v:.4f}"), file=out)
-    if args.out:
-        from .sweeps import _store_path, _write_store
+    if path is not None:
+        from ._store import jsonable, write_store
 
-        _write_store(bf.per_ic_frame(), _store_path(args.out))
-        print(f"per-IC results written to {args.out}", file=out)
+        identity = jsonable({"command": "basins", "chain": repr(ch), "forcing": repr(forcing),
+                             "n_ics": args.n_ics, "seed": args.seed, "scheme": args.scheme,
+                             "t_max": args.t_max})
+        write_store(bf.per_ic_frame(), path, identity)
+        print(f"per-IC results (initial conditions and outcomes) written to {args.out}",
+              file=out)
     return 0
 
 
@@ -174,11 +218,17 @@ def cmd_sweep(args, out):
     from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
 
     kind = args.forcing or "sign"
+    _check_out(args)
     axes = []
     for start, stop, num in args.axis:
         if num != int(num) or num < 1:
             raise ValueError(f"`axis` point count must be a positive integer, got {num:g}")
-        axes.append(np.linspace(start, stop, int(num)))
+        axes.append((start, stop, int(num)))
+    size = int(np.prod([num for _, _, num in axes], dtype=object))
+    if size > MAX_GRID_POINTS:
+        raise ValueError(f"`axis` grid has {size} points, more than {MAX_GRID_POINTS}: "
+                         "split it into several sweeps")
+    axes = [np.linspace(start, stop, num) for start, stop, num in axes]
     grid = [tuple(p) for p in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T]
     eps = args.eps if args.eps is not None else (0.02 if kind == "sign" else 0.05)
     if kind == "sign":
@@ -192,17 +242,17 @@ def cmd_sweep(args, out):
     study = CodeStudy() if args.study == "code" else BasinStudy(n_ics=args.n_ics,
                                                                 seed=args.seed)
     df = sweep(grid, build, study, n_workers=args.workers, store=args.out,
-               progress=not args.no_progress)
+               overwrite=args.overwrite, progress=not args.no_progress)
     print(df.to_string(index=False, float_format=lambda v: f"{v:.4g}"), file=out)
     print(f"{len(df)} points in {args.out}", file=out)
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="saf", description="Spring-mass chains under discontinuous tip forcing "
         "(Choudhury & Ganesh): modal data, stability codes, exact simulation, basins.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("info", help="modal data, q values, axial points, stability code")
     _add_chain(p)
@@ -211,36 +261,46 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("design", help="a chain for given q (sign) or q~ (Heaviside) values")
     _add_chain(p, physical=False)
-    p.add_argument("--eps", type=float, default=None, help="Heaviside eps for --q-tilde (0.05)")
+    p.add_argument("--eps", type=_finite_float, default=None,
+                   help="Heaviside eps for --q-tilde (0.05)")
     p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("basins", help="basin fractions of the single-mode limit cycles")
     _add_chain(p)
     _add_forcing(p)
-    p.add_argument("--n-ics", type=int, default=200)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--scheme", choices=("paper", "uniform"), default="paper")
-    p.add_argument("--t-max", type=float, default=40.0, help="time limit, slowest decay times")
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--out", default=None, help="per-IC table (.csv or .parquet)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--n-ics", type=int, default=200, help="number of initial conditions (200)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the initial conditions (0)")
+    p.add_argument("--scheme", choices=("paper", "uniform"), default="paper",
+                   help="sampling of the initial conditions (paper: near origin + boundary)")
+    p.add_argument("--t-max", type=_finite_float, default=40.0,
+                   help="time limit, slowest decay times (40)")
+    p.add_argument("--workers", type=int, default=None, help="threads (default: all cores)")
+    p.add_argument("--out", default=None,
+                   help="per-IC table (.csv or .parquet): initial conditions and outcomes")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_basins)
 
     p = sub.add_parser("sweep", help="basin fractions (or codes) over a grid of q or q~")
-    p.add_argument("--axis", type=float, nargs=3, action="append", required=True,
-                   metavar=("START", "STOP", "NUM"), help="one per grid coordinate")
-    p.add_argument("--beta", type=float, default=0.02)
-    p.add_argument("--resonance-tol", type=float, default=None,
+    p.add_argument("--axis", type=_finite_float, nargs=3, action="append", required=True,
+                   metavar=("START", "STOP", "NUM"),
+                   help="one per grid coordinate: NUM values from START to STOP")
+    p.add_argument("--beta", type=_finite_float, default=0.02, help="damping C = beta*K (0.02)")
+    p.add_argument("--resonance-tol", type=_finite_float, default=None,
                    help="designs: keep frequency ratios this far from odd integers")
     _add_forcing(p, default="sign")
     p.add_argument("--n", type=int, default=4, help="Heaviside: number of masses (4)")
     p.add_argument("--modes", type=int, nargs="+", help="Heaviside: modes of the axes (2 4)")
-    p.add_argument("--study", choices=("basins", "code"), default="basins")
-    p.add_argument("--n-ics", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--out", default="results.parquet", help="store (.parquet or .csv)")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--study", choices=("basins", "code"), default="basins",
+                   help="per point: basin fractions, or only the stability code")
+    p.add_argument("--n-ics", type=int, default=100, help="basins: initial conditions per point")
+    p.add_argument("--seed", type=int, default=0, help="basins: random seed (0)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--out", default="results.parquet",
+                   help="store (.parquet or .csv) in an existing folder; resumed if it exists")
+    p.add_argument("--overwrite", action="store_true",
+                   help="discard an existing store (e.g. made with other settings)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
     return parser
 
@@ -250,12 +310,25 @@ def main(argv=None, out=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     out = sys.stdout if out is None else out
+
+    def fail(code, what, exc=None):
+        text = what if exc is None else f"{what}{' '.join(str(exc).split()) or type(exc).__name__}"
+        print(f"saf {args.command}: {text}", file=sys.stderr)
+        return code
+
     try:
         return args.func(args, out)
-    except ValueError as exc:   # saf_core's argument errors, incl. DesignError
-        message = " ".join(str(exc).split())
-        print(f"saf {args.command}: error: {message}", file=sys.stderr)
-        return 2
+    except (ValueError, TypeError) as exc:   # saf_core's argument errors, incl. DesignError
+        return fail(2, "error: ", exc)
+    except KeyboardInterrupt:
+        kept = " (finished points are kept in the store)" if args.command == "sweep" else ""
+        return fail(130, f"interrupted{kept}")
+    except MemoryError:
+        return fail(1, "error: out of memory (a smaller grid or fewer initial conditions?)")
+    except OSError as exc:
+        return fail(1, "error: ", exc)
+    except Exception as exc:  # never a traceback: one line, naming the failure
+        return fail(1, f"internal error ({type(exc).__name__}): ", exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,9 +13,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, special
 
+from ._validation import (ArgumentTypeError, as_int, as_positive_vector, as_scalar_in,
+                          as_seed, check_chain_forcing, snap_to_thresholds)
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing, sign_cycle_amplitudes
 from .slowflow import SlowFlow, elliptic_b, rest_fraction, sign_average_two_modes
+
+#: Thresholds of the sign-forcing ratios ``q_ij`` (Tables 1-2): a ratio within a few
+#: ulps of one counts as on it, and on it the strict inequalities fail (see
+#: :mod:`saf_core._validation`).
+SIGN_THRESHOLDS = (0.5, 1.0, 2.0)
+#: Thresholds of the Heaviside ratios ``q~`` (Tables 3-4).
+HEAVISIDE_THRESHOLDS = (1.0, 2.0)
 
 #: Greek letters of the paper's planar saddles in 3-DOF (Fig. 5), by mode pair.
 PLANE_LETTERS = {(1, 2): "alpha", (1, 3): "beta", (2, 3): "gamma"}
@@ -111,11 +120,7 @@ def _classify(eigenvalues):
     return False, "saddle"
 
 
-def _check(chain, forcing):
-    if not isinstance(chain, Chain):
-        raise ValueError("`chain` must be a saf_core.Chain")
-    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
-        raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+_check = check_chain_forcing
 
 
 # ---------------------------------------------------------------------------
@@ -147,7 +152,10 @@ def heaviside_delta_hat(q_tilde, x0):
 
     Returns NaN when no limit cycle exists: for ``x0 > 0`` one exists iff
     ``1 < q~ < 2`` (stable, Table 4); for ``x0 < 0`` an unstable one exists iff ``q~ > 2``.
+    A ``q~`` within a few ulps of 1 or 2 counts as on the threshold (no cycle; see
+    :mod:`saf_core._validation`).
     """
+    q_tilde = float(snap_to_thresholds(q_tilde, HEAVISIDE_THRESHOLDS))
     target = np.pi / q_tilde
     if x0 > 0 and 1 < q_tilde < 2:
         lo, hi = 0.0, 1.0
@@ -190,7 +198,7 @@ def sign_axial_eigenvalue_ratios(q_matrix) -> np.ndarray:
     Row ``k``: ``-1`` along mode ``k`` and ``-(2 - q_kj)/2`` along mode ``j`` (eqs. 6-7),
     so mode ``k``'s cycle is stable iff ``q_kj < 2`` for every ``j != k`` (Table 1).
     """
-    q_matrix = np.asarray(q_matrix, dtype=float)
+    q_matrix = snap_to_thresholds(q_matrix, SIGN_THRESHOLDS)
     ratios = -(2 - q_matrix) / 2
     ratios[np.diag_indices(q_matrix.shape[0])] = -1.0
     return ratios
@@ -292,7 +300,7 @@ def trivial_point(chain: Chain, forcing) -> CriticalPoint:
     if isinstance(forcing, SignForcing):
         eig = np.full(n, np.inf)
     else:
-        q_tilde = chain.q_tilde(forcing.eps)
+        q_tilde = snap_to_thresholds(chain.q_tilde(forcing.eps), HEAVISIDE_THRESHOLDS)
         eig = chain.decay_rates * (-1 + q_tilde * rest_fraction(forcing.x0))
     stable, kind = _classify(eig)
     return CriticalPoint(np.zeros(n), eig, stable, kind, ())
@@ -363,7 +371,7 @@ def mixed_mode_ratio(q: float) -> float:
     >>> bool(np.isnan(mixed_mode_ratio(2.5)))
     True
     """
-    q = float(q)
+    q = float(snap_to_thresholds(q, SIGN_THRESHOLDS))
     if not 0.5 < q < 2:
         return np.nan
     if q == 1:
@@ -424,9 +432,12 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> CriticalPoints:
     """
     _check(chain, forcing)
     try:
-        i, j = sorted(int(m) for m in modes)
-    except (TypeError, ValueError):
-        raise ValueError("`modes` must be two mode numbers (1-based)") from None
+        pair = tuple(modes)
+    except TypeError:
+        raise ArgumentTypeError(f"`modes` must be two mode numbers (1-based), got {modes!r}") from None
+    if len(pair) != 2:
+        raise ValueError(f"`modes` must be two mode numbers (1-based), got {modes!r}")
+    i, j = sorted(as_int(m, "modes") for m in pair)
     if not (1 <= i < j <= chain.n):
         raise ValueError(f"`modes` must be two distinct modes in 1..{chain.n}, got {modes!r}")
     sf = SlowFlow(chain, forcing)
@@ -493,6 +504,10 @@ def _make_point(sf: SlowFlow, A) -> CriticalPoint:
 # Numerical search of the bounded domain (eq. 11)
 # ---------------------------------------------------------------------------
 
+#: Largest number of random starts :func:`find_critical_points` accepts.
+MAX_STARTS = 100_000
+
+
 def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds=None,
                          tol: float = 1e-10) -> CriticalPoints:
     """Multi-start root finding for every critical point in the non-negative orthant.
@@ -511,9 +526,10 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
     [(1,), (1, 2), (2,)]
     """
     if not isinstance(sf, SlowFlow):
-        raise ValueError("`sf` must be a SlowFlow")
-    if int(n_starts) < 1:
-        raise ValueError("`n_starts` must be a positive integer")
+        raise ArgumentTypeError(f"`sf` must be a SlowFlow, got {type(sf).__name__}")
+    n_starts = as_int(n_starts, "n_starts", minimum=1, maximum=MAX_STARTS)
+    seed = as_seed(seed)
+    tol = as_scalar_in(tol, "tol", 0.0, 1e-2, closed="right")  # a residual, scaled to 1
     n = sf.n
     if bounds is None:
         if isinstance(sf.forcing, SignForcing):
@@ -522,6 +538,8 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
             a_star = axial_amplitudes(sf.chain, sf.forcing)
             scale = np.nanmax(np.r_[a_star, 10 * abs(sf.forcing.x0) / sf.chain.tip.min()])
             bounds = np.full(n, 2 * scale)
+    else:
+        bounds = as_positive_vector(bounds, "bounds", length=n)
     bounds = np.asarray(bounds, dtype=float)
     if bounds.shape != (n,) or not np.all(np.isfinite(bounds)) or np.any(bounds <= 0):
         raise ValueError(f"`bounds` must be {n} positive finite numbers")

@@ -45,6 +45,7 @@ that passes an explicit check on the finished :class:`Chain` is returned.
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import warnings
 from dataclasses import dataclass
@@ -53,7 +54,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from ._validation import as_positive_scalar, as_positive_vector
+from ._validation import (as_choice, as_int, as_positive_scalar, as_positive_vector,
+                          as_scalar_in, as_seed)
 from ._modal import modal_decomposition, stiffness_matrix
 from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
 
@@ -378,21 +380,29 @@ def _failure_summary(candidates: list[_Candidate]) -> str:
 # ----------------------------------------------------------------------------
 # argument checks
 # ----------------------------------------------------------------------------
+#: Largest ``beta`` a design accepts: the light-damping mass scale grows as ``beta**2``.
+MAX_DESIGN_BETA = 1e100
+
+
+def _check_harmonics(harmonics):
+    as_choice(harmonics, "harmonics", ("odd", "all"))
+
+
+def _check_beta(beta):
+    beta = as_positive_scalar(beta, "beta")
+    if beta > MAX_DESIGN_BETA:
+        raise ValueError(f"`beta` must be at most {MAX_DESIGN_BETA:g} for a design (the masses "
+                         f"that keep the modes lightly damped would overflow), got {beta!r}")
+
+
 def _check_options(ratio_bound, resonance_tol, n_starts, seed):
     ratio_bound = as_positive_scalar(ratio_bound, "ratio_bound")
     if ratio_bound <= 1:
         raise ValueError(f"`ratio_bound` must exceed 1, got {ratio_bound!r}")
-    try:
-        tol = float(resonance_tol)
-    except (TypeError, ValueError):
-        raise ValueError(f"`resonance_tol` must be a number, got {resonance_tol!r}") from None
-    if not 0 <= tol < 0.5:
-        raise ValueError(f"`resonance_tol` must lie in [0, 0.5), got {resonance_tol!r}")
-    if isinstance(n_starts, bool) or not isinstance(n_starts, (int, np.integer)) or n_starts < 1:
-        raise ValueError(f"`n_starts` must be a positive integer, got {n_starts!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"`seed` must be an integer, got {seed!r}")
-    return math.log(ratio_bound), tol, int(n_starts), int(seed)
+    tol = as_scalar_in(resonance_tol, "resonance_tol", 0.0, 0.5, closed="left")
+    n_starts = as_int(n_starts, "n_starts", minimum=1, maximum=1000)
+    seed = as_seed(seed)
+    return math.log(ratio_bound), tol, n_starts, seed
 
 
 def _as_targets_with_free(value, name: str) -> np.ndarray:
@@ -454,8 +464,16 @@ def _memoized(design):
         chain = design(list(targets), **dict(options))
         return chain.masses.copy(), chain.stiffnesses.copy(), chain.beta
 
+    target_name = next(iter(inspect.signature(design).parameters))
+
     @functools.wraps(design)
-    def wrapper(targets, **options):
+    def wrapper(*args, **options):
+        if len(args) == 1 and target_name not in options:
+            targets = args[0]
+        elif not args and target_name in options:
+            targets = options.pop(target_name)
+        else:
+            return design(*args, **options)  # let Python report the bad call
         try:
             values = np.asarray(targets, dtype=object)
             if values.ndim != 1:
@@ -465,7 +483,8 @@ def _memoized(design):
         except (TypeError, ValueError):
             return design(targets, **options)  # let the design report the bad argument
         masses, stiffnesses, beta = cached(*key)
-        return Chain(masses, stiffnesses, beta)
+        kind = "q" if "eps" not in options else "q_tilde"
+        return Chain(masses, stiffnesses, beta)._designed_for(kind, key[0], options.get("eps"))
 
     return wrapper
 
@@ -561,6 +580,8 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     >>> ch.q.round(10).tolist(), round(float(ch.omega[0]), 12)
     ([1.067, 0.422], 1.0)
     """
+    _check_harmonics(harmonics)
+    _check_beta(beta)
     if resonance_tol is None:
         return _widest_margin(design_for_q, q, dict(
             beta=beta, mass_scale=mass_scale, stiffness_scale=stiffness_scale, omega1=omega1,
@@ -701,6 +722,8 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     >>> qt[[1, 3]].round(10).tolist(), bool(qt[0] <= 0.9 and qt[2] <= 0.9)
     ([1.55, 1.55], True)
     """
+    _check_harmonics(harmonics)
+    _check_beta(beta)
     if resonance_tol is None:
         return _widest_margin(design_for_q_tilde, q_tilde, dict(
             eps=eps, beta=beta, mass_scale=mass_scale, free_max=free_max,

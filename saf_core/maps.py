@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_positive_vector
+from ._validation import as_positive_vector, as_scalar_in
+from .chain import q_matrix_from_ratios
 from .critical import (
     PLANE_LETTERS,
     code_from_eigenvalues,
@@ -24,9 +25,7 @@ from .critical import (
 
 def q_matrix_from_q(q) -> np.ndarray:
     """``q_ij`` from the paper's ``q_j = q_{1,j+1}``: ``q_ij = q_{1j}/q_{1i}`` (``q_11 = 1``)."""
-    q = as_positive_vector(q, "q")
-    full = np.r_[1.0, q]
-    return full[None, :] / full[:, None]
+    return q_matrix_from_ratios(as_positive_vector(q, "q"))
 
 
 def stability_code_from_q(q) -> str:
@@ -158,9 +157,7 @@ def stability_map_q_tilde(q_tilde2, q_tilde4, q_tilde_other=0.5) -> StabilityMap
     [['mode 2', 'bistable'], ['bistable', 'mode 4']]
     """
     x, y = as_positive_vector(q_tilde2, "q_tilde2"), as_positive_vector(q_tilde4, "q_tilde4")
-    other = float(q_tilde_other)
-    if not 0 < other < 1:
-        raise ValueError("`q_tilde_other` must lie in (0, 1): modes 1 and 3 stay below threshold")
+    other = as_scalar_in(q_tilde_other, "q_tilde_other", 0.0, 1.0)   # modes 1, 3 below threshold
     code = np.empty((y.size, x.size), dtype=object)
     category = np.empty((y.size, x.size), dtype=object)
     names = {"SS": "bistable", "SU": "mode 2", "US": "mode 4", "UU": "none"}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._validation import as_int
 from .critical import axial_amplitudes, axial_points, mixed_points
 
 
@@ -57,9 +58,7 @@ def plot_chain_schematic(n: int = 4, ax=None, forcing_label: str = r"$f(x_n, \do
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
-    if int(n) != n or n < 1:
-        raise ValueError(f"`n` must be a positive integer, got {n!r}")
-    n = int(n)
+    n = as_int(n, "n", minimum=1, maximum=50)
     if ax is None:
         fig, ax = plt.subplots(figsize=(1.9 * n + 2.2, 2.0))
     else:

@@ -16,7 +16,9 @@ import numpy as np
 
 from . import _kernel
 from ._switched import SwitchedSystem, build_switched_system, evaluate_segments
-from ._validation import as_positive_scalar
+from ._validation import (ArgumentTypeError, as_bool, as_finite_array, as_int,
+                          as_positive_scalar,
+                          check_chain, check_chain_forcing)
 from .chain import Chain
 from .forcing import forcing_scale
 
@@ -30,7 +32,10 @@ DIVERGENCE_FACTOR = 1e6
 #: of the fastest eigenvalue in the time span (plus a floor).
 ZENO_FACTOR = 50
 _RECORD_CHUNK = 4096
+#: Largest ``max_switches`` accepted (the compiled kernel counts in 64-bit integers).
+MAX_SWITCHES_LIMIT = 2**62
 
+_STATUS_FINISHED = _kernel.RUNNING
 _STATUS = {_kernel.RUNNING: "finished", _kernel.DIVERGED: "diverged",
            _kernel.MAX_SWITCHES: "max_switches"}
 
@@ -84,6 +89,9 @@ class SimulationResult:
         >>> abs(float(v[0, 0])) < 1e-15
         True
         """
+        if not self._segments:
+            raise ValueError("`t`: dense output is kept only by a simulate run without "
+                             "`t_eval`; evaluate the times through `t_eval` instead")
         t = np.atleast_1d(np.asarray(t, dtype=float))
         seg_t, seg_X, seg_r = self._segments
         if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(t < seg_t[0]) \
@@ -158,7 +166,7 @@ def default_max_switches(sys: SwitchedSystem, duration: float) -> int:
 
 
 def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
-             divergence_bound=None) -> SimulationResult:
+             divergence_bound=None, record_switches=True) -> SimulationResult:
     """Integrate eq. (1) with a discontinuous tip force exactly (closed-form segments).
 
     Parameters
@@ -180,6 +188,12 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
         Size of the state (in displacement units) beyond which the run stops with status
         ``"diverged"``; default ``1e6`` times the larger of the initial state and the
         forcing's amplitude scale.
+    record_switches : bool
+        Keep the switch times in ``t_switch`` (8 bytes per switch).  With ``t_eval``
+        given and ``record_switches=False`` memory stays O(len(t_eval)) however long
+        the span (a 1e8 span with 1000 output times runs in well under 200 MB,
+        ``make bench``); the closed-form segments are then not kept, so
+        :meth:`SimulationResult.state_at` needs a run without ``t_eval``.
 
     Returns
     -------
@@ -216,48 +230,69 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     >>> [round(float(t), 6) for t in res.t_switch]
     [2.344426, 5.487001, 8.629576]
     """
+    check_chain_forcing(ch, forcing, "ch")
     sys = build_switched_system(ch, forcing)
     n = ch.n
     x0 = _as_state(x0, n, "x0")
     v0 = _as_state(v0, n, "v0")
     t0, t1 = _as_t_span(t_span)
     if t_eval is not None:
-        t_eval = np.asarray(t_eval, dtype=float)
-        if t_eval.ndim != 1 or not np.all(np.isfinite(t_eval)):
+        t_eval = as_finite_array(t_eval, "t_eval")
+        if t_eval.ndim != 1:
             raise ValueError("`t_eval` must be a finite 1-D array")
         if np.any(np.diff(t_eval) < 0) or (t_eval.size and
                                            (t_eval[0] < t0 or t_eval[-1] > t1)):
             raise ValueError("`t_eval` must be sorted and lie inside `t_span`")
     if max_switches is None:
         max_switches = default_max_switches(sys, t1 - t0)
-    elif isinstance(max_switches, bool) or not isinstance(max_switches, (int, np.integer)) \
-            or max_switches < 1:
-        raise ValueError(f"`max_switches` must be a positive integer, got {max_switches!r}")
+    else:
+        max_switches = as_int(max_switches, "max_switches", minimum=1, maximum=MAX_SWITCHES_LIMIT)
+    record_switches = as_bool(record_switches, "record_switches")
     X = np.concatenate([x0, v0])
     bound = (as_positive_scalar(divergence_bound, "divergence_bound") if divergence_bound is not None
              else divergence_bounds(sys, X[None], forcing_scale(ch, forcing))[0])
     r, surf = _kernel.choose_region(X, sys.A, sys.b, sys.gvec, sys.gconst)
-    seg_t = [np.array([t0])]
-    seg_X = [X[None].copy()]
-    seg_r = [np.array([r])]
+    rec_t = np.empty(_RECORD_CHUNK)
+    rec_X = np.empty((_RECORD_CHUNK, 2 * n))
+    rec_r = np.empty(_RECORD_CHUNK, dtype=np.int64)
+    # Segments are kept whole for the default output (every switch) and dense output;
+    # with t_eval they are consumed chunk by chunk, so memory is O(len(t_eval)) plus the
+    # switch times when record_switches.
+    seg_t, seg_X, seg_r = [np.array([t0])], [X[None].copy()], [np.array([r])]
+    switches = []
+    if t_eval is not None:
+        states = np.empty((t_eval.size, 2 * n))
+        filled = 0
     t = t0
     n_sw = 0
     while True:
-        rec_t = np.empty(_RECORD_CHUNK)
-        rec_X = np.empty((_RECORD_CHUNK, 2 * n))
-        rec_r = np.empty(_RECORD_CHUNK, dtype=np.int64)
         status, t, r, surf, n_sw, n_rec, _nw, _tf, _tl = _kernel.advance(
             X, t, t1, r, surf, sys.kernel, bound, int(max_switches), n_sw, math.inf,
             rec_t, rec_X, rec_r)
-        seg_t.append(rec_t[:n_rec])
-        seg_X.append(rec_X[:n_rec])
-        seg_r.append(rec_r[:n_rec])
-        if status != _kernel.BUFFER_FULL:
+        more = status == _kernel.BUFFER_FULL
+        if record_switches:
+            switches.append(rec_t[:n_rec].copy())
+        if t_eval is None:
+            seg_t.append(rec_t[:n_rec].copy())
+            seg_X.append(rec_X[:n_rec].copy())
+            seg_r.append(rec_r[:n_rec].copy())
+        else:
+            chunk_t = np.concatenate([seg_t[0], rec_t[:n_rec]])
+            chunk_X = np.concatenate([seg_X[0], rec_X[:n_rec]])
+            chunk_r = np.concatenate([seg_r[0], rec_r[:n_rec]])
+            # times before the chunk's last switch are final; the rest wait for more
+            upto = (int(np.searchsorted(t_eval, chunk_t[-1], side="left")) if more
+                    else int(np.searchsorted(t_eval, t, side="right")))
+            if status == _STATUS_FINISHED:
+                upto = t_eval.size
+            if upto > filled:
+                states[filled:upto] = evaluate_segments(sys, chunk_t, chunk_X, chunk_r,
+                                                        t_eval[filled:upto])
+                filled = upto
+            seg_t, seg_X, seg_r = [chunk_t[-1:]], [chunk_X[-1:]], [chunk_r[-1:]]
+        if not more:
             break
-    seg_t = np.concatenate(seg_t)
-    seg_X = np.concatenate(seg_X)
-    seg_r = np.concatenate(seg_r)
-    t_switch = seg_t[1:].copy()
+    t_switch = np.concatenate(switches) if record_switches else np.empty(0)
     status_name = _STATUS[status]
     message = {
         "finished": "integrated over the whole t_span",
@@ -265,16 +300,20 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
         "max_switches": f"stopped after max_switches = {max_switches} switches at t = {t:.6g}",
     }[status_name]
     if t_eval is None:
+        seg_t = np.concatenate(seg_t)
+        seg_X = np.concatenate(seg_X)
+        seg_r = np.concatenate(seg_r)
         times = np.append(seg_t, t)
         states = np.vstack([seg_X, X])
+        segments = (seg_t, seg_X, seg_r)
     else:
-        times = t_eval[t_eval <= t] if status_name != "finished" else t_eval
-        states = evaluate_segments(sys, seg_t, seg_X, seg_r, times)
+        times = t_eval[:filled]
+        states = states[:filled]
+        segments = ()
     return SimulationResult(t=times, x=states[:, :n].T.copy(), v=states[:, n:].T.copy(),
                             t_switch=t_switch, n_switches=int(n_sw), status=status_name,
                             message=message, t_final=float(t), x_final=X[:n].copy(),
-                            v_final=X[n:].copy(), _segments=(seg_t, seg_X, seg_r),
-                            _system=sys)
+                            v_final=X[n:].copy(), _segments=segments, _system=sys)
 
 
 def modal_amplitudes(res, ch: Chain) -> np.ndarray:
@@ -292,7 +331,18 @@ def modal_amplitudes(res, ch: Chain) -> np.ndarray:
     >>> saf.modal_amplitudes((x, v), ch).round(12).tolist()
     [0.3, 0.0]
     """
-    x, v = (res.x, res.v) if isinstance(res, SimulationResult) else res
+    check_chain(ch, "ch")
+    if isinstance(res, SimulationResult):
+        x, v = res.x, res.v
+    else:
+        if isinstance(res, (str, bytes)) or not hasattr(res, "__len__") or len(res) != 2:
+            raise ArgumentTypeError("`res` must be a SimulationResult or a pair (x, v), "
+                                    f"got {type(res).__name__}")
+        x, v = (as_finite_array(a, "res") for a in res)
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    if x.shape != v.shape or x.ndim == 0 or x.shape[0] != ch.n:
+        raise ValueError(f"`res` must hold x and v of shape ({ch.n}, ...) for this chain, "
+                         f"got {x.shape} and {v.shape}")
     y, yd = ch.to_modal(x, v)
     w = ch.omega.reshape((-1,) + (1,) * (np.ndim(y) - 1))
     return np.sqrt(y**2 + (yd / w) ** 2)

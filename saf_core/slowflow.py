@@ -21,11 +21,15 @@ import numpy as np
 from scipy import integrate, special
 
 from . import _phase_average as pa
-from ._validation import as_amplitudes
+from ._validation import (as_amplitudes, as_choice, as_finite_array, as_finite_scalar,
+                          as_positive_scalar, as_scalar_in, check_chain_forcing)
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
 
 METHODS = ("auto", "closed_form", "quadrature")
+#: :meth:`SlowFlow.integrate` stops a trajectory whose amplitudes exceed this many times
+#: their natural scale (reported as ``success=False``, never overflowed).
+DIVERGENCE_FACTOR = 1e6
 
 
 def elliptic_b(m):
@@ -141,12 +145,8 @@ class SlowFlow:
     """
 
     def __init__(self, chain: Chain, forcing, method: str = "auto"):
-        if not isinstance(chain, Chain):
-            raise ValueError("`chain` must be a saf_core.Chain")
-        if not isinstance(forcing, (SignForcing, HeavisideForcing)):
-            raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
-        if method not in METHODS:
-            raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+        check_chain_forcing(chain, forcing)
+        as_choice(method, "method", METHODS)
         has_closed_form = chain.n == 1 or (chain.n == 2 and isinstance(forcing, SignForcing))
         if method == "closed_form" and not has_closed_form:
             raise ValueError("`method`='closed_form' exists only for n = 1, and n = 2 with sign forcing")
@@ -205,6 +205,7 @@ class SlowFlow:
         where a ``ValueError`` is raised.
         """
         A = as_amplitudes(A, self.n)
+        rel_step = as_scalar_in(rel_step, "rel_step", 1e-12, 0.1, closed="both")
         flat = A.reshape(-1, self.n)
         if isinstance(self.forcing, SignForcing) and np.any(np.all(flat == 0, axis=1)):
             raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
@@ -218,16 +219,50 @@ class SlowFlow:
         return np.array(rows).reshape(A.shape + (self.n,))
 
     # -- trajectories --------------------------------------------------------------
+    def amplitude_scale(self) -> float:
+        """Natural amplitude scale: the largest single-mode limit cycle amplitude
+        (sign: ``4 eps Phi_nk/(beta pi omega_k^3)``), else ``|x0|/min Phi_nk``, else 1."""
+        tip, omega, beta = self._tip, self._omega, self.chain.beta
+        if isinstance(self.forcing, SignForcing):
+            return float(np.max(4 * self.forcing.eps * tip / (beta * np.pi * omega**3)))
+        return float(abs(self.forcing.x0) / np.min(tip)) or 1.0
+
     def integrate(self, A0, t_span, t_eval=None, rtol=1e-9, atol=None):
-        """Integrate the slow flow from ``A0`` over ``t_span`` (scipy ``solve_ivp``, RK45)."""
+        """Integrate the slow flow from ``A0`` over ``t_span`` (scipy ``solve_ivp``, RK45).
+
+        A trajectory whose amplitudes grow beyond :data:`DIVERGENCE_FACTOR` times the
+        larger of ``|A0|`` and :meth:`amplitude_scale` (Heaviside ``q~ > 2``) stops there
+        with ``success=False`` and a message saying so.
+        """
         A0 = as_amplitudes(A0, self.n, "A0")
         if A0.ndim != 1:
             raise ValueError(f"`A0` must have shape ({self.n},), got {A0.shape}")
-        t_span = tuple(float(t) for t in t_span)
-        if len(t_span) != 2 or not all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
+        if isinstance(t_span, (str, bytes)) or np.ndim(t_span) != 1 or len(t_span) != 2:
+            raise ValueError(f"`t_span` must be a pair (t0, t1), got {t_span!r}")
+        t_span = tuple(as_finite_scalar(t, "t_span") for t in t_span)
+        if t_span[1] <= t_span[0]:
             raise ValueError("`t_span` must be (t0, t1) with finite t1 > t0")
+        if t_eval is not None:
+            t_eval = as_finite_array(t_eval, "t_eval")
+            if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0):
+                raise ValueError("`t_eval` must be a sorted 1-D array of times")
+            if t_eval.size and (t_eval[0] < t_span[0] or t_eval[-1] > t_span[1]):
+                raise ValueError(f"`t_eval` must lie inside `t_span` {t_span}")
+        rtol = as_scalar_in(rtol, "rtol", 0.0, 1.0)
         if atol is None:
             atol = 1e-12 * max(1.0, float(np.max(np.abs(A0))))
+        atol = as_positive_scalar(atol, "atol")
+        limit = DIVERGENCE_FACTOR * max(float(np.max(np.abs(A0))), self.amplitude_scale())
+
+        def escaped(t, y):
+            return limit - np.max(np.abs(y))
+
+        escaped.terminal = True
         sol = integrate.solve_ivp(lambda t, y: self.rhs(y), t_span, A0, t_eval=t_eval,
-                                  rtol=rtol, atol=atol, method="RK45")
+                                  rtol=rtol, atol=atol, method="RK45", events=escaped)
+        if sol.status == 1:
+            t_stop = float(sol.t_events[0][0])
+            return SlowFlowTrajectory(
+                t=sol.t, A=sol.y, success=False,
+                message=f"diverged: amplitudes exceeded {limit:.3g} at t = {t_stop:.6g}")
         return SlowFlowTrajectory(t=sol.t, A=sol.y, success=bool(sol.success), message=sol.message)

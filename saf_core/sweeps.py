@@ -13,32 +13,57 @@ process pool); a ``dask.distributed.Client`` is accepted too (its
 """
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 import os
-import tempfile
+from collections.abc import Mapping
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ._executor import executor_for
-from ._validation import as_count
 from .basins import basin_fractions
 from .chain import Chain
 from .critical import stability_code
 from .forcing import HeavisideForcing, SignForcing
 
-STORE_SUFFIXES = (".parquet", ".pq", ".csv")
-#: Text columns of the built-in studies (kept as text when a CSV store is read back).
-TEXT_COLUMNS = ("code", "modes_reached", "error")
+from ._executor import executor_for
+from ._store import (STORE_SUFFIXES, TEXT_COLUMNS, StoreError, StoreLock,  # noqa: F401
+                     identity_differences, jsonable, read_store, read_store_with_identity,
+                     remove_stale_temporaries, store_path, write_store)
+from ._validation import (ArgumentTypeError, as_bool, as_finite_scalar, as_int,
+                          as_positive_scalar, as_positive_vector, as_seed)
+
+#: Result columns every sweep row has; point names must differ from them.
+RESERVED_COLUMNS = ("error",)
+
+
+#: Largest chain the builders design (the design search grows quickly with ``n``).
+MAX_MASSES = 12
+
+
+def _design_options(options, design_name):
+    """``options`` must be keyword arguments the design function accepts."""
+    from . import design
+
+    if not isinstance(options, Mapping):
+        raise ArgumentTypeError(f"`design` must be a dict of {design_name} options, "
+                                f"got {options!r}")
+    accepted = set(inspect.signature(getattr(design, design_name)).parameters) - {
+        "q", "q_tilde", "beta", "eps"}
+    unknown = sorted(set(options) - accepted)
+    if unknown:
+        raise ValueError(f"`design` has unknown {design_name} options {unknown}; "
+                         f"accepted: {sorted(accepted)}")
+    return dict(options)
 
 
 # -- builders ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class ChainFromQ:
-    """Builder: ``point -> (Chain.from_q(point, beta), SignForcing(eps))`` for a point
-    ``(q1, .., q_{n-1})`` of a sweep.
+    """Build ``(Chain.from_q(point, beta), SignForcing(eps))`` for a point ``(q1, .., q_{n-1})``.
 
     ``design`` holds extra keyword arguments of :func:`saf_core.design.design_for_q`.
 
@@ -54,8 +79,17 @@ class ChainFromQ:
     eps: float = 0.02
     design: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        object.__setattr__(self, "beta", as_positive_scalar(self.beta, "beta"))
+        object.__setattr__(self, "eps", as_positive_scalar(self.eps, "eps"))
+        object.__setattr__(self, "design", _design_options(self.design, "design_for_q"))
+
     def names(self, k):
         return tuple(f"q{i + 1}" for i in range(k))
+
+    def check_point(self, point):
+        """Refuse a point that no chain can have (before any work is done)."""
+        as_positive_vector(point, "q")
 
     def __call__(self, point):
         return Chain.from_q(tuple(point), beta=self.beta, **self.design), SignForcing(self.eps)
@@ -63,7 +97,7 @@ class ChainFromQ:
 
 @dataclass(frozen=True)
 class ChainFromQTilde:
-    """Builder: ``point -> (chain, HeavisideForcing)``, a chain whose ``q~`` at the 1-based ``modes`` equal the point and
+    """Build a Heaviside chain whose ``q~`` at the 1-based ``modes`` equal the point and
     whose other entries stay free (below 1, as for Fig. 8: ``n=4, modes=(2, 4)``)."""
 
     n: int = 4
@@ -73,8 +107,29 @@ class ChainFromQTilde:
     x0: float = 0.03
     design: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        n = as_int(self.n, "n", minimum=1, maximum=MAX_MASSES)
+        try:
+            modes = tuple(self.modes)
+        except TypeError:
+            raise ArgumentTypeError(f"`modes` must be a sequence of mode numbers, "
+                                    f"got {self.modes!r}") from None
+        modes = tuple(as_int(m, "modes", minimum=1, maximum=n) for m in modes)
+        if not modes or len(set(modes)) != len(modes):
+            raise ValueError(f"`modes` must be distinct mode numbers in 1..{n}, got {modes}")
+        object.__setattr__(self, "n", n)
+        object.__setattr__(self, "modes", modes)
+        object.__setattr__(self, "eps", as_positive_scalar(self.eps, "eps"))
+        object.__setattr__(self, "beta", as_positive_scalar(self.beta, "beta"))
+        object.__setattr__(self, "x0", as_finite_scalar(self.x0, "x0"))
+        object.__setattr__(self, "design", _design_options(self.design, "design_for_q_tilde"))
+
     def names(self, k):
         return tuple(f"qt{m}" for m in self.modes)
+
+    def check_point(self, point):
+        """Refuse a point that no chain can have (before any work is done)."""
+        as_positive_vector(point, "q_tilde", length=len(self.modes))
 
     def __call__(self, point):
         point = tuple(point)
@@ -99,6 +154,21 @@ class BasinStudy:
     n_ics: int = 200
     seed: int = 0
     options: dict = field(default_factory=dict)
+    #: Fixed result columns (point names must differ); ``f_*``/``se_*`` columns too.
+    columns = ("code", "n_ics", "modes_reached")
+    column_prefixes = ("f_", "se_")
+
+    def __post_init__(self):
+        object.__setattr__(self, "n_ics", as_int(self.n_ics, "n_ics", minimum=1))
+        object.__setattr__(self, "seed", as_seed(self.seed))
+        if not isinstance(self.options, Mapping):
+            raise ArgumentTypeError(f"`options` must be a dict of basin_fractions options, "
+                                    f"got {self.options!r}")
+        accepted = set(inspect.signature(basin_fractions).parameters) - {
+            "ch", "forcing", "n_ics", "seed", "executor"}
+        unknown = sorted(set(self.options) - accepted)
+        if unknown:
+            raise ValueError(f"`options` has unknown basin_fractions options {unknown}")
 
     def __call__(self, ch, forcing) -> dict:
         options = {"n_workers": 1, "progress": False, **self.options}
@@ -116,6 +186,9 @@ class BasinStudy:
 class CodeStudy:
     """Cheap per-point study: the predicted stability code and the modal data."""
 
+    columns = ("code",)
+    column_prefixes = ("omega",)
+
     def __call__(self, ch, forcing) -> dict:
         row = {"code": stability_code(ch, forcing)}
         row.update({f"omega{i + 1}": float(w) for i, w in enumerate(ch.omega)})
@@ -128,61 +201,67 @@ def _evaluate(point, build, study) -> dict:
     try:
         ch, forcing = build(point)
     except ValueError as exc:
-        return {"error": str(exc)}
-    row = dict(study(ch, forcing))
+        return {"error": " ".join(str(exc).split()) or type(exc).__name__}
+    row = study(ch, forcing)
+    if not isinstance(row, Mapping):
+        raise ArgumentTypeError(f"`study` must return a dict of scalars, got "
+                                f"{type(row).__name__} at point {tuple(point)}")
+    row = dict(row)
     row["error"] = ""
     return row
 
 
 # -- store ------------------------------------------------------------------------------
-def _store_path(store):
-    if store is None:
-        return None
-    path = Path(store)
-    if path.suffix.lower() not in STORE_SUFFIXES:
-        raise ValueError(f"`store` must end in one of {STORE_SUFFIXES}, got {str(store)!r}")
-    return path
+def describe(obj) -> dict:
+    """The settings that identify a builder or study in a store's record.
+
+    A dataclass (as :class:`ChainFromQ`, :class:`BasinStudy`) is described by its class and
+    every field; an object with a ``sweep_identity()`` method by what that returns;
+    any other callable by its qualified name only -- its parameters are then not checked.
+    """
+    cls = obj if callable(obj) and isinstance(obj, type) else type(obj)
+    if inspect.isfunction(obj) or inspect.ismethod(obj) or inspect.isbuiltin(obj):
+        return {"type": f"{obj.__module__}.{obj.__qualname__}"}
+    desc = {"type": f"{cls.__module__}.{cls.__qualname__}"}
+    if dataclasses.is_dataclass(obj):
+        desc.update({f.name: jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)})
+    elif hasattr(obj, "sweep_identity"):
+        desc.update(jsonable(obj.sweep_identity()))
+    return desc
 
 
-def read_store(store):
-    """The rows of a sweep store as a DataFrame (empty if the file does not exist)."""
-    import pandas as pd
+def _saf_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
 
-    path = _store_path(store)
-    if path is None or not path.exists():
-        return pd.DataFrame()
-    if path.suffix.lower() == ".csv":
-        frame = pd.read_csv(path, dtype={c: str for c in TEXT_COLUMNS})
-    else:
-        frame = pd.read_parquet(path)
-    for c in TEXT_COLUMNS:
-        if c in frame.columns:
-            frame[c] = frame[c].fillna("").astype(str)
-    return frame
-
-
-def _write_store(frame, path: Path):
-    """Write atomically: a temporary file in the same folder, then os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
     try:
-        if path.suffix.lower() == ".csv":
-            frame.to_csv(tmp, index=False)
-        else:
-            frame.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+        return version("saf_core")
+    except PackageNotFoundError:  # pragma: no cover - not installed
+        return "unknown"
+
+
+def sweep_identity(build, study, names) -> dict:
+    """What a sweep store records about the computation that filled it."""
+    return jsonable({"build": describe(build), "study": describe(study),
+                     "names": list(names), "saf_core": _saf_version()})
+
+
+#: Largest worker count accepted (processes are real; more than this is a typo).
+MAX_WORKERS = 1024
+#: Largest number of points one sweep accepts (a guard against a mistyped axis).
+MAX_POINTS = 1_000_000
 
 
 def _as_points(points):
+    if isinstance(points, (str, bytes, Mapping)) or not hasattr(points, "__iter__"):
+        raise ArgumentTypeError(f"`points` must be a sequence of points (numbers or tuples "
+                                f"of numbers), got {type(points).__name__}")
     out = []
     for p in points:
-        tup = tuple(np.atleast_1d(np.asarray(p, dtype=float)).tolist())
-        if not tup or not all(math.isfinite(v) for v in tup):
+        if len(out) >= MAX_POINTS:
+            raise ValueError(f"`points` has more than {MAX_POINTS} points")
+        arr = np.atleast_1d(_point_array(p))
+        tup = tuple(arr.tolist())
+        if arr.ndim != 1 or not tup or not all(math.isfinite(v) for v in tup):
             raise ValueError(f"`points` must hold finite numbers, got {p!r}")
         out.append(tup)
     if not out:
@@ -192,29 +271,62 @@ def _as_points(points):
     return out
 
 
+def _point_array(p):
+    if isinstance(p, (str, bytes)):
+        raise ArgumentTypeError(f"`points` must hold numbers, got {p!r}")
+    raw = np.asarray(p)
+    if raw.dtype.kind not in "iuf":
+        raise ArgumentTypeError(f"`points` must hold real numbers, got {p!r}")
+    return raw.astype(float)
+
+
+def _check_names(names, k, study):
+    names = tuple(names)
+    if not all(isinstance(n, str) and n for n in names):
+        raise ArgumentTypeError(f"`names` must be non-empty strings, got {names!r}")
+    if len(names) != k or len(set(names)) != k:
+        raise ValueError(f"`names` must be {k} distinct column names, got {names}")
+    fixed = set(RESERVED_COLUMNS) | set(getattr(study, "columns", ()))
+    prefixes = tuple(getattr(study, "column_prefixes", ()))
+    clash = [n for n in names if n in fixed or (prefixes and n.startswith(prefixes))]
+    if clash:
+        raise ValueError(f"`names` {clash} collide with result columns of the study "
+                         f"({sorted(fixed)}, {list(prefixes)}*)")
+    return names
+
+
 def sweep(points, build, study=None, *, names=None, executor: Executor | None = None,
-          n_workers: int | None = None, store="results.parquet", progress: bool = True):
+          n_workers: int | None = None, store="results.parquet", overwrite: bool = False,
+          progress: bool = True):
     """Run ``study(*build(point))`` for every point; one row per point in ``store``.
 
     Parameters
     ----------
     points : iterable of float or sequence of float
-        The grid, e.g. ``[(q1, q2), ...]``.
+        The grid, e.g. ``[(q1, q2), ...]``.  A builder with a ``check_point`` method
+        (:class:`ChainFromQ`, :class:`ChainFromQTilde`) checks every point before any work.
     build : callable
         ``point -> (chain, forcing)``, e.g. :class:`ChainFromQ` or :class:`ChainFromQTilde`.
         A ``ValueError`` (such as an unreachable design) is recorded in the row's
-        ``error`` column.
+        ``error`` column; such a row is not a result and is computed again on resume.
     study : callable, optional
         ``(chain, forcing) -> dict`` of scalars; default :class:`BasinStudy`.
     names : sequence of str, optional
         Column names of the point coordinates (default from ``build.names`` or
-        ``p1, p2, ..``).
+        ``p1, p2, ..``); they may not collide with result columns.
     executor : concurrent.futures.Executor or dask.distributed.Client, optional
         Default: a local :class:`~concurrent.futures.ProcessPoolExecutor` with
-        ``n_workers`` (default ``os.cpu_count()``) processes.
+        ``n_workers`` (default ``os.cpu_count()``) processes.  Results do not depend on
+        the executor (nor on BLAS thread settings).
     store : str or path or None
-        ``.parquet``/``.pq`` or ``.csv`` file.  Points already in it are not recomputed;
-        it is rewritten atomically after each finished point.  None: keep nothing.
+        ``.parquet``/``.pq`` or ``.csv`` file in an existing, writable folder; see
+        :mod:`saf_core._store` for the format.  It records the settings (builder and
+        study with their parameters, names, saf_core version); a store made with
+        other settings is refused, naming what differs.  Points already in it are not
+        recomputed; it is rewritten atomically after each finished point and locked
+        while the sweep runs.  None: keep nothing.
+    overwrite : bool
+        Discard an existing ``store`` (of any settings) and start afresh.
     progress : bool
         tqdm progress bar over points.
 
@@ -222,6 +334,12 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     -------
     pandas.DataFrame
         All rows (previously stored and new), in the order of ``points``.
+
+    Notes
+    -----
+    Ctrl-C (``KeyboardInterrupt``) or SIGTERM stops the sweep and the workers of its
+    own process pool at once; finished points are in the store, and the sweep resumes
+    where it stopped when run again.
 
     Examples
     --------
@@ -233,39 +351,76 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     >>> df["code"].tolist()
     ['SU', 'SS', 'US']
     """
-    import pandas as pd
-    from tqdm.auto import tqdm
-
     pts = _as_points(points)
     if not callable(build):
-        raise ValueError("`build` must be callable: point -> (chain, forcing)")
+        raise ArgumentTypeError("`build` must be callable: point -> (chain, forcing)")
     study = BasinStudy() if study is None else study
     if not callable(study):
-        raise ValueError("`study` must be callable: (chain, forcing) -> dict")
+        raise ArgumentTypeError("`study` must be callable: (chain, forcing) -> dict")
     k = len(pts[0])
     if names is None:
         names = build.names(k) if hasattr(build, "names") else tuple(f"p{i + 1}" for i in range(k))
-    names = tuple(str(n) for n in names)
-    if len(names) != k or len(set(names)) != k:
-        raise ValueError(f"`names` must be {k} distinct column names, got {names}")
-    path = _store_path(store)
-    done = read_store(path)
+    names = _check_names(names, k, study)
+    if n_workers is not None:
+        n_workers = as_int(n_workers, "n_workers", minimum=1, maximum=MAX_WORKERS)
+    overwrite = as_bool(overwrite, "overwrite")
+    progress = as_bool(progress, "progress")
+    if executor is not None and not (hasattr(executor, "submit")
+                                     or hasattr(executor, "get_executor")):
+        raise ArgumentTypeError("`executor` must be a concurrent.futures.Executor or a dask Client")
+    if hasattr(build, "check_point"):
+        for p in pts:
+            build.check_point(p)
+    path = store_path(store)
+    identity = sweep_identity(build, study, names)
+    if path is None:
+        return _run(pts, build, study, names, executor, n_workers, None, identity, {}, progress)
+    with StoreLock(path):
+        remove_stale_temporaries(path)
+        rows = {} if overwrite else _stored_rows(path, identity, names)
+        return _run(pts, build, study, names, executor, n_workers, path, identity, rows,
+                    progress)
+
+
+def _stored_rows(path, identity, names):
+    """Finished rows of an existing store made with the same settings, by point."""
+    done, stored = read_store_with_identity(path)
+    if stored is None and done.empty and not path.exists():
+        return {}
+    if stored is None:
+        raise StoreError(f"`store` {str(path)!r} has no saf_core settings record (another "
+                         "program or an older saf_core wrote it); use overwrite=True "
+                         "(CLI: --overwrite) to replace it")
+    differences = identity_differences(stored, identity)
+    if differences:
+        shown = "; ".join(differences[:3]) + ("; ..." if len(differences) > 3 else "")
+        raise StoreError(f"`store` {str(path)!r} was made with other settings ({shown}); "
+                         "use another store, or overwrite=True (CLI: --overwrite) to "
+                         "start afresh")
+    missing = [n for n in names if n not in done.columns]
+    if missing:
+        raise StoreError(f"`store` {str(path)!r} has no columns {missing}")
     rows = {}
-    if not done.empty:
-        missing = [n for n in names if n not in done.columns]
-        if missing:
-            raise ValueError(f"`store` {str(path)!r} has no columns {missing}: another sweep?")
-        for rec in done.to_dict("records"):
-            rows[tuple(float(rec[n]) for n in names)] = rec
-    todo = [p for p in dict.fromkeys(pts) if p not in rows]
+    for rec in done.to_dict("records"):
+        point = tuple(float(rec[n]) for n in names)
+        rows[point] = rec
+    return rows
+
+
+def _run(pts, build, study, names, executor, n_workers, path, identity, rows, progress):
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    def is_result(p):
+        return p in rows and not rows[p].get("error", "")
+
+    todo = [p for p in dict.fromkeys(pts) if not is_result(p)]
 
     def frame():
         ordered = [rows[p] for p in dict.fromkeys(pts + list(rows)) if p in rows]
         return pd.DataFrame(ordered)
 
     if todo:
-        if n_workers is not None:
-            n_workers = as_count(n_workers, "n_workers")
         futures = {}
         with executor_for(executor, ProcessPoolExecutor, n_workers or os.cpu_count() or 1) as pool:
             try:
@@ -275,9 +430,17 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
                     for fut in as_completed(futures):
                         p = futures[fut]
                         row = fut.result()
+                        clash = [n for n in names if n in row]
+                        if clash:
+                            raise ValueError(f"`names` {clash} collide with columns the "
+                                             "study returns")
                         rows[p] = {**dict(zip(names, p)), **row}
                         if path is not None:
-                            _write_store(frame(), path)
+                            try:
+                                write_store(frame(), path, identity)
+                            except OSError as exc:
+                                raise OSError(exc.errno, f"`store` {str(path)!r} could not "
+                                              f"be written ({exc.strerror})") from None
                         bar.update(1)
             finally:
                 for fut in futures:

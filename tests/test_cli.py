@@ -74,9 +74,9 @@ def test_sweep_writes_store(tmp_path):
     (["info", "--masses", "1", "0.05"], "`stiffnesses`"),
     (["info", "--q", "0.3", "--masses", "1", "1", "--stiffnesses", "1", "1"], "exactly one"),
     (["design", "--q", "-1"], "`q`"),
-    (["basins", "--q", "0.3", "--n-ics", "0", "--no-progress"], "`n`"),
-    (["sweep", "--axis", "0.3", "3", "2.5", "--out", "x.txt"], "`axis`"),
-    (["sweep", "--axis", "0.3", "3", "2", "--out", "x.txt", "--study", "code"], "`store`"),
+    (["basins", "--q", "0.3", "--n-ics", "0", "--no-progress"], "`n_ics`"),
+    (["sweep", "--axis", "0.3", "3", "2.5", "--out", "x.csv"], "`axis`"),
+    (["sweep", "--axis", "0.3", "3", "2", "--out", "x.txt", "--study", "code"], "`out`"),
 ])
 def test_library_errors_exit_2_with_one_line(argv, match, capsys):
     assert main(argv, out=io.StringIO()) == 2

@@ -223,7 +223,7 @@ def test_modal_amplitudes_of_a_free_mode():
     (dict(max_switches=0), "`max_switches`"),
     (dict(max_switches=2.5), "`max_switches`"),
     (dict(forcing="sign"), "`forcing`"),
-    (dict(ch="chain"), "`chain`"),
+    (dict(ch="chain"), "`ch`"),
     (dict(divergence_bound=-1.0), "`divergence_bound`"),
 ])
 def test_bad_input(kwargs, match):

@@ -78,7 +78,7 @@ def test_csv_and_parquet_stores_round_trip(tmp_path):
     assert frames[0]["error"].tolist() == ["", "", ""]
 
 
-def test_unreachable_point_is_recorded_once(tmp_path):
+def test_error_rows_are_retried_on_resume(tmp_path):
     store = tmp_path / "err.csv"
     build = CountingBuild()
     with ThreadPoolExecutor(1) as pool:
@@ -89,7 +89,7 @@ def test_unreachable_point_is_recorded_once(tmp_path):
     with ThreadPoolExecutor(1) as pool:
         sweep([(-1.0,), (1.0,)], build2, CodeStudy(), executor=pool, store=store,
               progress=False)
-    assert build2.calls == []
+    assert build2.calls == [(-1.0,)]          # the failed point, never the finished one
 
 
 def test_default_process_pool_runs_basin_study(tmp_path):
