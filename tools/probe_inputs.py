@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from contextlib import redirect_stderr
 from pathlib import Path
 
@@ -76,7 +77,7 @@ def entry_points():
                                         dict(q_tilde=[0.5, 1.55])),
         "stability_map_q": (saf.stability_map_q, dict(q1=[0.3, 1.0], q2=[0.5])),
         "stability_map_q_tilde": (saf.stability_map_q_tilde,
-                                  dict(q2=[1.5], q4=[1.2], q_tilde_other=0.5)),
+                                  dict(q_tilde2=[1.5], q_tilde4=[1.2], q_tilde_other=0.5)),
         "sample_initial_conditions": (saf.sample_initial_conditions,
                                       dict(ch=ch, forcing=sign, n=4, seed=0, scheme="paper",
                                            radius=None)),
@@ -124,7 +125,8 @@ def classify_call(fn, kwargs, name) -> str:
     previous = signal.signal(signal.SIGALRM, _alarm)
     signal.setitimer(signal.ITIMER_REAL, TIME_LIMIT)
     try:
-        with redirect_stderr(io.StringIO()):
+        with redirect_stderr(io.StringIO()), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
             result = fn(**kwargs)
     except _Timeout:
         return "other: hang"
