@@ -300,7 +300,7 @@ def test_steady_amplitude_error_shrinks_linearly_with_the_small_parameter():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(n_ics=0), "`n`"), (dict(t_max=-1), "`t_max`"), (dict(window=0), "`window`"),
+    (dict(n_ics=0), "`n_ics`"), (dict(t_max=-1), "`t_max`"), (dict(window=0), "`window`"),
     (dict(window=50.0), "`window`"), (dict(settle_checks=0), "`settle_checks`"),
     (dict(executor="pool"), "`executor`"), (dict(ics=np.zeros((3, 3))), "`ics`"),
     (dict(n_workers=0), "`n_workers`"), (dict(forcing=None), "`forcing`"),

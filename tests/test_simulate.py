@@ -344,3 +344,23 @@ def test_random_chains_agree_with_solve_ivp(n, kind, seed):
     assert res.n_switches == switches.size
     X = np.concatenate([res.x_final, res.v_final])
     assert np.max(np.abs(X - X_ref)) <= 1e-8 * np.max(np.abs(X_ref))
+
+
+def test_t_eval_output_is_streamed_over_many_chunks_and_matches_dense_output():
+    # > 4 record chunks of 4096 switches: the streamed t_eval states must equal the
+    # dense output of the run that keeps every segment, including times on a switch.
+    ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
+    forcing = saf.SignForcing(0.01)
+    full = simulate(ch, forcing, [0.0], [0.01], (0.0, 60000.0))
+    assert full.n_switches > 4 * 4096
+    t = np.sort(np.r_[np.linspace(0.0, 60000.0, 777), full.t_switch[[100, 5000, 12000, 4096, 4097]]])
+    streamed = simulate(ch, forcing, [0.0], [0.01], (0.0, 60000.0), t_eval=t,
+                        record_switches=False)
+    x, v = full.state_at(t)
+    np.testing.assert_array_equal(streamed.x, x)
+    np.testing.assert_array_equal(streamed.v, v)
+    assert streamed.t_switch.size == 0 and streamed.n_switches == full.n_switches
+    kept = simulate(ch, forcing, [0.0], [0.01], (0.0, 60000.0), t_eval=t)
+    np.testing.assert_array_equal(kept.t_switch, full.t_switch)
+    with pytest.raises(ValueError, match="`t`: dense output"):
+        streamed.state_at([1.0])
