@@ -316,6 +316,26 @@ def fault_orphans(tmp: Path):
             survived += 1
         for p in alive:
             p.kill()
+    # Ctrl-C on the command line: one line, exit 130, workers gone, finished rows kept
+    store = tmp / "cli-int.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "saf_core", "sweep", "--axis", "0.3", "3", "8",
+                             "--study", "basins", "--n-ics", "24", "--workers", "2",
+                             "--no-progress", "--out", str(store)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (store.exists() and read_store(store).shape[0]):
+        time.sleep(0.2)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=60)
+    err = proc.stderr.read()
+    gone, alive = psutil.wait_procs(workers, timeout=10)
+    injected += 1
+    if code == 130 and err.count("\n") == 1 and "interrupted" in err and not alive \
+            and read_store(store).shape[0] >= 1:
+        survived += 1
+    for p in alive:
+        p.kill()
     return injected, survived
 
 
