@@ -24,8 +24,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._validation import check_chain_forcing
 from .chain import Chain
-from .forcing import HeavisideForcing, SignForcing
+from .forcing import SignForcing
 
 #: Samples of the switching function per period of the fastest eigenvalue: a sum of
 #: damped sinusoids has at most one zero and one extremum per eighth of its fastest
@@ -153,8 +154,7 @@ def _numeric_region(A: np.ndarray, what: str):
 
 def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
     """Region matrices, eigen-decompositions and switching data for ``(ch, forcing)``."""
-    if not isinstance(ch, Chain):
-        raise ValueError(f"`chain` must be a saf_core.Chain, got {type(ch).__name__}")
+    check_chain_forcing(ch, forcing, "ch")
     n = ch.n
     minv = 1.0 / ch.masses
     A0 = np.zeros((2 * n, 2 * n))
@@ -174,7 +174,7 @@ def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
         gvec[2 * n - 1] = 1.0          # g = v_n
         gconst = 0.0
         same = True
-    elif isinstance(forcing, HeavisideForcing):
+    else:  # HeavisideForcing: check_chain_forcing refused anything else
         A1 = A0.copy()
         A1[2 * n - 1, 2 * n - 1] += forcing.eps * minv[-1]
         A = np.stack([A0, A1])
@@ -185,9 +185,6 @@ def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
         gvec[n - 1] = 1.0              # g = x_n + x0
         gconst = forcing.x0
         same = False
-    else:
-        raise ValueError("`forcing` must be a SignForcing or HeavisideForcing, "
-                         f"got {type(forcing).__name__}")
     Vinv = np.linalg.inv(V)
     # Equilibrium of Xdot = A X + b (A is invertible: K is positive definite).
     Xeq = np.stack([-np.linalg.solve(A[r], b[r]) for r in range(2)])

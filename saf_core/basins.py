@@ -24,10 +24,10 @@ from ._switched import build_switched_system
 from ._executor import executor_for
 from ._validation import as_count as _as_count
 from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in, as_seed,
-                          check_chain, check_chain_forcing, check_forcing)
+                          check_chain_forcing)
 from .chain import Chain
 from .critical import amplitude_bounds, axial_amplitudes
-from .forcing import HeavisideForcing, SignForcing
+from .forcing import SignForcing
 from .simulate import (SimulationResult, _as_state, default_max_switches, divergence_bounds,
                        modal_amplitudes)
 

@@ -16,7 +16,7 @@ from scipy import optimize, special
 from ._validation import (ArgumentTypeError, as_int, as_positive_vector, as_scalar_in,
                           as_seed, check_chain_forcing, snap_to_thresholds)
 from .chain import Chain
-from .forcing import HeavisideForcing, SignForcing, sign_cycle_amplitudes
+from .forcing import SignForcing, sign_cycle_amplitudes
 from .slowflow import SlowFlow, elliptic_b, rest_fraction, sign_average_two_modes
 
 #: Thresholds of the sign-forcing ratios ``q_ij`` (Tables 1-2): a ratio within a few

@@ -14,7 +14,7 @@ import pytest
 import saf_core as saf
 from saf_core import StoreError
 from saf_core.cli import main
-from saf_core.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
+from saf_core.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import probe_inputs  # noqa: E402
