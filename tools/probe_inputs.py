@@ -270,13 +270,13 @@ def _child(store, mode="threads", n_points=12):
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-def fault_kill9(tmp: Path, kills=8, seed=1, n_points=12):
+def fault_kill9(tmp: Path, kills=8, seed=1, n_points=12, suffix=".parquet"):
     """Kill -9 a sweep at random moments, resume each time; compare with a clean run."""
     rng = random.Random(seed)
-    reference = tmp / "reference.parquet"
+    reference = tmp / f"reference{suffix}"
     proc = _child(reference, n_points=n_points)
     assert proc.wait(timeout=600) == 0, proc.stderr.read()
-    store = tmp / "killed.parquet"
+    store = tmp / f"killed{suffix}"
     injected = 0
     while True:
         proc = _child(store, n_points=n_points)
@@ -432,7 +432,8 @@ def main(quick: bool = False) -> dict:
         faults["truncate/flip"] = fault_truncate(tmp)
         faults["settings"] = fault_settings(tmp)
         if not quick:
-            faults["kill -9 + resume"] = fault_kill9(tmp)
+            faults["kill -9 + resume, Parquet"] = fault_kill9(tmp)
+            faults["kill -9 + resume, CSV"] = fault_kill9(tmp, seed=2, suffix=".csv")
             faults["concurrent writer"] = fault_concurrent(tmp)
             faults["SIGKILL/SIGTERM pool"] = fault_orphans(tmp)
     injected = sum(v[0] for v in faults.values())
