@@ -9,7 +9,7 @@ FIDELITY ?= paper
 # npm's own record of an install from package-lock.json (the book's vendored JavaScript)
 NODE_STAMP := node_modules/.package-lock.json
 
-.PHONY: install test bench bench-book book lab clean system-deps
+.PHONY: install test bench bench-book book lab clean system-deps maps
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -56,6 +56,12 @@ bench: $(STAMP)
 # Fresh build of the book, then a rebuild after a prose edit, timed (minutes: not in bench).
 bench-book: $(STAMP) $(NODE_STAMP)
 	$(PY) tools/bench_book.py --fidelity $(FIDELITY)
+
+# The paper's maps recomputed by simulation: book/data/maps_*.parquet (+ .json settings),
+# committed and read by chapters 4 and 5. Resumable. MAPS=ci: a coarse grid in _build/maps-ci.
+MAPS ?= full
+maps: $(STAMP)
+	$(PY) tools/make_maps.py --fidelity $(MAPS)
 
 clean:
 	rm -rf _build .pytest_cache

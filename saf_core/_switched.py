@@ -19,6 +19,8 @@ for the compiled kernel in :mod:`saf_core._kernel`).
 """
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -195,6 +197,38 @@ def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
     return SwitchedSystem(n=n, A=A, b=b, mu=mu, V=V, Vinv=Vinv, Xeq=Xeq, gvec=gvec,
                           gconst=float(gconst), vnorm=vnorm,
                           kernel=kernel_arrays(mu, V, Vinv, Xeq, gvec, geq, same, step, vnorm))
+
+
+#: Switched systems kept by :func:`switched_system` (least recently used dropped first).
+SYSTEM_CACHE_SIZE = 64
+_systems: OrderedDict = OrderedDict()
+_systems_lock = threading.Lock()
+
+
+def switched_system(ch: Chain, forcing) -> SwitchedSystem:
+    """:func:`build_switched_system`, reused per ``(chain, forcing)``.
+
+    Building costs ~0.2 ms (eigen-decompositions, transfer matrices), as much as a
+    short simulation.  Chains and forcings are frozen, so the key is their *values*
+    (the bytes of the read-only mass and stiffness arrays, ``beta``, the forcing's
+    type and fields): two equal chains share one system, and no object identity can
+    be recycled into a wrong hit.  The returned system is shared: treat it as read-only.
+    """
+    if not isinstance(ch, Chain) or not isinstance(forcing, (SignForcing, HeavisideForcing)):
+        return build_switched_system(ch, forcing)      # raises the argument error
+    key = (ch.masses.tobytes(), ch.stiffnesses.tobytes(), ch.beta, type(forcing).__name__,
+           tuple(sorted(vars(forcing).items())))
+    with _systems_lock:
+        found = _systems.get(key)
+        if found is not None:
+            _systems.move_to_end(key)
+            return found
+    built = build_switched_system(ch, forcing)
+    with _systems_lock:
+        _systems[key] = built
+        while len(_systems) > SYSTEM_CACHE_SIZE:
+            _systems.popitem(last=False)
+    return built
 
 
 def evaluate_segments(sys: SwitchedSystem, t_start, X_start, region, t):

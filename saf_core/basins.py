@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernel
-from ._switched import build_switched_system
 from ._executor import executor_for
+from ._switched import switched_system
 from ._validation import as_count as _as_count
 from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in, as_seed,
                           check_chain_forcing)
@@ -379,7 +379,7 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labe
 
     ``scale`` is the sampling radius: every attractor lies well inside the sampled
     ball, so far outside it is divergence (:func:`saf_core.simulate.divergence_bounds`)."""
-    sys = build_switched_system(ch, forcing)
+    sys = switched_system(ch, forcing)
     n = ch.n
     N = X0.shape[0]
     X = np.ascontiguousarray(X0, dtype=float).copy()

@@ -54,9 +54,11 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from . import _disk_cache, _modal, _validation, chain as _chain_module
 from ._validation import (as_choice, as_int, as_positive_scalar, as_positive_vector,
                           as_scalar_in, as_seed)
 from ._modal import modal_decomposition, stiffness_matrix
+from ._validation import as_positive_scalar, as_positive_vector
 from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
 
 #: Default bound on every mass ratio ``m_i/m_1`` and stiffness ratio ``k_i/k_1``.
@@ -76,6 +78,11 @@ PREFERRED_RESONANCE_MARGINS = ((0.2, "all"), (0.15, "all"), (0.1, "all"), (0.05,
 DEFAULT_FREE_MAX = 0.9
 #: Relative accuracy to which the returned chain reproduces the targets.
 TARGET_RTOL = 1e-10
+
+# The disk cache of designs is keyed by the code that computes them (and the numerics below it).
+_DESIGN_FINGERPRINT = _disk_cache.source_fingerprint(
+    __file__, _chain_module.__file__, _modal.__file__, _validation.__file__, np.__version__,
+    scipy.__version__)
 
 # Interior margin (in log units) kept from inequality boundaries during the polish,
 # so that the final Newton correction and rounding cannot push a design across one.
@@ -456,13 +463,28 @@ def _no_admissible_chain(argument, targets, n, ratio_bound, tol, extra, candidat
 def _memoized(design):
     """Cache designs by their (hashable) arguments; each call still returns a new Chain.
 
-    A design costs 0.2-2 s and notebooks ask for the same parameter points again and
-    again; the cache holds only the numbers, so callers cannot alias each other's chains.
+    A design costs 0.5-5 s and notebooks and sweep workers ask for the same parameter
+    points again and again.  Two layers hold only the numbers (so callers cannot alias
+    each other's chains), failures included: an in-process LRU and a disk cache
+    (:mod:`saf_core._disk_cache`) keyed by the arguments and this module's source.
     """
+    disk = _disk_cache.DiskCache(f"designs/{design.__name__}", _DESIGN_FINGERPRINT)
+
     @functools.lru_cache(maxsize=256)
     def cached(targets, options):
-        chain = design(list(targets), **dict(options))
-        return chain.masses.copy(), chain.stiffnesses.copy(), chain.beta
+        key = [list(targets), [list(item) for item in options]]
+        stored = disk.get(key)
+        if not (isinstance(stored, dict) and ("error" in stored or "masses" in stored)):
+            try:
+                chain = design(list(targets), **dict(options))
+                stored = {"masses": chain.masses.tolist(),
+                          "stiffnesses": chain.stiffnesses.tolist(), "beta": chain.beta}
+            except DesignError as exc:
+                stored = {"error": str(exc)}
+            disk.put(key, stored)
+        if "error" in stored:
+            return stored["error"]
+        return np.array(stored["masses"]), np.array(stored["stiffnesses"]), float(stored["beta"])
 
     target_name = next(iter(inspect.signature(design).parameters))
 
@@ -482,7 +504,10 @@ def _memoized(design):
             hash(key)
         except (TypeError, ValueError):
             return design(targets, **options)  # let the design report the bad argument
-        masses, stiffnesses, beta = cached(*key)
+        found = cached(*key)
+        if isinstance(found, str):
+            raise DesignError(found)
+        masses, stiffnesses, beta = found
         kind = "q" if "eps" not in options else "q_tilde"
         return Chain(masses, stiffnesses, beta)._designed_for(kind, key[0], options.get("eps"))
 

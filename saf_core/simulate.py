@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernel
-from ._switched import SwitchedSystem, build_switched_system, evaluate_segments
+from ._switched import SwitchedSystem, evaluate_segments, switched_system
 from ._validation import (ArgumentTypeError, as_bool, as_finite_array, as_int,
                           as_positive_scalar,
                           check_chain, check_chain_forcing)
@@ -231,7 +231,7 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     [2.344426, 5.487001, 8.629576]
     """
     check_chain_forcing(ch, forcing, "ch")
-    sys = build_switched_system(ch, forcing)
+    sys = switched_system(ch, forcing)
     n = ch.n
     x0 = _as_state(x0, n, "x0")
     v0 = _as_state(v0, n, "v0")

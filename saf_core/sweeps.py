@@ -172,13 +172,18 @@ class BasinStudy:
     def __call__(self, ch, forcing) -> dict:
         options = {"n_workers": 1, "progress": False, **self.options}
         bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
-        row = {"code": stability_code(ch, forcing), "n_ics": bf.n_ics,
-               "modes_reached": ",".join(str(k) for k in bf.modes_reached)}
-        for label in sorted(bf.counts):
-            name = {-1: "diverged", 0: "other"}.get(label, f"mode{label}")
-            row[f"f_{name}"] = bf.fractions[label]
-            row[f"se_{name}"] = bf.stderr[label]
-        return row
+        return basin_row(ch, forcing, bf)
+
+
+def basin_row(ch, forcing, bf) -> dict:
+    """Store columns of one basin study: code, n_ics, modes reached, ``f_*``/``se_*`` per label."""
+    row = {"code": stability_code(ch, forcing), "n_ics": bf.n_ics,
+           "modes_reached": ",".join(str(k) for k in bf.modes_reached)}
+    for label in sorted(bf.counts):
+        name = {-1: "diverged", 0: "other"}.get(label, f"mode{label}")
+        row[f"f_{name}"] = bf.fractions[label]
+        row[f"se_{name}"] = bf.stderr[label]
+    return row
 
 
 @dataclass(frozen=True)

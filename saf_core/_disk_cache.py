@@ -1,0 +1,81 @@
+"""A small on-disk cache of JSON results keyed by their arguments and the code that made them.
+
+Used for inverse designs (:mod:`saf_core.design`): a design costs 0.5-5 s and the same
+``(q, options)`` comes back in every notebook session and every sweep worker.  Entries
+are keyed by a SHA-256 of the arguments *and* of the source files of the modules that
+compute them, so editing the design code never serves a stale result.  Files are
+written atomically (temporary file + :func:`os.replace`); an unreadable entry is
+recomputed, never trusted.
+
+Location: ``$SAF_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/saf_core`` (default
+``~/.cache/saf_core``).  ``SAF_CACHE_DIR=off`` (or ``0``, ``none``) disables it.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+_DISABLED = {"", "0", "off", "none", "false"}
+
+
+def cache_root() -> Path | None:
+    """The cache folder, or None when disabled by ``SAF_CACHE_DIR``."""
+    value = os.environ.get("SAF_CACHE_DIR")
+    if value is not None:
+        return None if value.strip().lower() in _DISABLED else Path(value)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "saf_core"
+
+
+def source_fingerprint(*parts) -> str:
+    """SHA-256 over source files (paths ending in ``.py``) and version strings: the code a
+    cached value depends on."""
+    digest = hashlib.sha256()
+    for part in parts:
+        part = str(part)
+        digest.update(Path(part).read_bytes() if part.endswith(".py") else part.encode())
+    return digest.hexdigest()
+
+
+class DiskCache:
+    """JSON values in ``<root>/<namespace>/<key hash>.json``."""
+
+    def __init__(self, namespace: str, fingerprint: str):
+        self.namespace = namespace
+        self.fingerprint = fingerprint
+
+    def _path(self, key) -> Path | None:
+        root = cache_root()
+        if root is None:
+            return None
+        text = json.dumps([self.fingerprint, key], sort_keys=True, default=repr)
+        return root / self.namespace / (hashlib.sha256(text.encode()).hexdigest() + ".json")
+
+    def get(self, key):
+        """The stored value, or None (missing, disabled or unreadable)."""
+        path = self._path(key)
+        if path is None:
+            return None
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def put(self, key, value) -> None:
+        """Store ``value`` (JSON-serialisable); a read-only or full disk is not an error."""
+        path = self._path(key)
+        if path is None:
+            return
+        tmp = None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=".tmp", suffix=".json", dir=path.parent)
+            with os.fdopen(fd, "w") as fh:
+                json.dump(value, fh)
+            os.replace(tmp, path)
+        except OSError:
+            if tmp is not None and os.path.exists(tmp):
+                os.remove(tmp)

@@ -1,0 +1,48 @@
+"""Recompute the paper's stability maps by simulation (``make maps``).
+
+``--fidelity full`` writes the stores the book reads, ``book/data/maps_sign.parquet``
+and ``book/data/maps_heaviside.parquet``, each with its settings in a ``.json`` next to
+it (commit both).  ``--fidelity ci`` computes a coarse grid into ``_build/maps-ci/``.
+Runs are resumable: interrupt and rerun the same command to finish the missing cells.
+Designs are cached on disk (``SAF_CACHE_DIR``), so a rerun after a code change that
+leaves the design module alone only re-simulates.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from saf_core.simulated_maps import MapSettings, agreement_summary, simulated_map
+
+REPO = Path(__file__).resolve().parents[1]
+GRIDS = {
+    "full": {"sign": {"n_cells": 20, "n_ics": 200}, "heaviside": {"n_cells": 15, "n_ics": 200}},
+    "ci": {"sign": {"n_cells": 2, "n_ics": 40}, "heaviside": {"n_cells": 2, "n_ics": 40}},
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fidelity", choices=sorted(GRIDS), default="full")
+    parser.add_argument("--planes", nargs="+", choices=("sign", "heaviside"),
+                        default=["sign", "heaviside"])
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes (default: all cores)")
+    parser.add_argument("--out-dir", type=Path, default=None)
+    args = parser.parse_args(argv)
+    out = args.out_dir or (REPO / "book" / "data" if args.fidelity == "full"
+                           else REPO / "_build" / "maps-ci")
+    out.mkdir(parents=True, exist_ok=True)
+    for plane in args.planes:
+        settings = MapSettings.for_plane(plane, **GRIDS[args.fidelity][plane])
+        start = time.perf_counter()
+        frame = simulated_map(settings, store=out / f"maps_{plane}.parquet",
+                              n_workers=args.workers)
+        print(f"{plane}: {len(frame)} cells in {time.perf_counter() - start:.1f} s;",
+              agreement_summary(frame), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
