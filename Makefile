@@ -19,6 +19,8 @@ $(STAMP): pyproject.toml constraints.txt
 	# note when papermill shuts a kernel down; cell errors still reach papermill.
 	mkdir -p $(VENV)/etc/ipython
 	echo 'c.IPKernelApp.log_level = "CRITICAL"' > $(VENV)/etc/ipython/ipython_kernel_config.py
+	# compile the numba kernels into their disk cache now, not in the first notebook
+	$(PY) tools/warm_cache.py
 	touch $(STAMP)
 
 install: $(STAMP)

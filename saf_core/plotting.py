@@ -361,3 +361,49 @@ def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("
     ax.set_xlabel(f"${names[0]}$")
     ax.set_ylabel(f"${names[1]}$")
     return order
+
+
+#: Markers of the cells whose simulated modes differ from the prediction, by reason.
+REASON_MARKERS = {"tiny basin": ("o", "white"), "near resonance": ("s", "#e6550d"),
+                  "slow transient": ("^", "#fdd0a2"), "amplitude off": ("D", "#c7e9c0"),
+                  "unexplained": ("X", "red")}
+
+
+def plot_simulated_map(axes, frame, x, y, modes, *, boundaries, names=("x", "y"), labels=None):
+    """Simulated fraction of each mode over a map (one axis per mode), with the
+    predicted stability boundaries on top and the disagreeing cells marked.
+
+    ``frame`` is a map store (:mod:`saf_core.simulated_maps`) with columns
+    ``names[0], names[1]`` (axis ``labels``, TeX, default the names), ``f_mode<k>``,
+    ``agree`` and ``reason``; ``x, y`` are its cell centres; ``boundaries`` maps each
+    mode to curves ``[(bx, by), ...]``
+    (:func:`saf_core.simulated_maps.prediction_boundaries`), drawn in black on that
+    mode's axis.  A cell with a disagreement shows the marker of its first reason
+    (:data:`REASON_MARKERS`).  Returns the last image (for a colour bar).
+    """
+    labels = names if labels is None else labels
+    dx, dy = (x[1] - x[0] if len(x) > 1 else 1.0), (y[1] - y[0] if len(y) > 1 else 1.0)
+    extent = (x[0] - dx / 2, x[-1] + dx / 2, y[0] - dy / 2, y[-1] + dy / 2)
+    col = np.clip(np.round((frame[names[0]].to_numpy() - x[0]) / dx).astype(int), 0, len(x) - 1)
+    row = np.clip(np.round((frame[names[1]].to_numpy() - y[0]) / dy).astype(int), 0, len(y) - 1)
+    image = None
+    for ax, k in zip(axes, modes):
+        grid = np.full((len(y), len(x)), np.nan)
+        grid[row, col] = frame.get(f"f_mode{k}", np.full(len(frame), np.nan))
+        image = ax.imshow(grid, origin="lower", extent=extent, vmin=0, vmax=1, cmap="Blues",
+                          aspect="auto", interpolation="nearest")
+        for bx, by in boundaries.get(k, []):
+            ax.plot(bx, by, "k-", lw=1.3)
+        ax.set_xlim(extent[:2])
+        ax.set_ylim(extent[2:])
+        ax.set_title(f"mode {k}", fontsize=10)
+        ax.set_xlabel(f"${labels[0]}$")
+        ax.set_ylabel(f"${labels[1]}$")
+    bad = frame[~frame["agree"].astype(bool)]
+    first = bad["reason"].str.split(";").str[0]
+    for reason, (marker, color) in REASON_MARKERS.items():
+        cells = bad[first == reason]
+        for ax in axes:
+            ax.plot(cells[names[0]], cells[names[1]], marker, mfc=color, mec="k", ms=5,
+                    ls="none", label=reason if ax is axes[0] and len(cells) else None)
+    return image

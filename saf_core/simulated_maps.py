@@ -53,9 +53,8 @@ import numpy as np
 
 from .basins import InitialConditions, basin_fractions, slowest_decay_time
 from .chain import Chain
-from .critical import axial_amplitudes, axial_eigenvalues, stability_code
+from .critical import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat, stability_code
 from .forcing import HeavisideForcing, SignForcing
-from .maps import stability_code_from_q, stability_map_q_tilde
 from .sweeps import QPoint, QTildePoint, basin_row, read_store, sweep
 
 #: A frequency ratio within this relative distance of a harmonic (see
@@ -310,11 +309,14 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
     meta = None
     if store is not None:
         meta = settings_path(store)
-        if meta.exists() and Path(store).exists():
+        if meta.exists():
             old = json.loads(meta.read_text()).get("settings")
             if old != settings.to_dict():
                 raise ValueError(f"`store` {str(store)!r} was made with other settings "
-                                 f"({old}); remove it or choose another file")
+                                 f"({old}); remove it and {meta.name}, or choose another file")
+        else:   # claim the store for these settings before the first cell is written
+            Path(store).parent.mkdir(parents=True, exist_ok=True)
+            meta.write_text(json.dumps({"settings": settings.to_dict()}, indent=1) + "\n")
     start = time.perf_counter()
     frame = sweep(settings.points(), settings.builder(), settings.study(), names=settings.names,
                   executor=executor, n_workers=n_workers, store=store, progress=progress)
@@ -389,16 +391,30 @@ def resimulate(frame, settings: MapSettings, n_cells: int, seed: int = 0):
     return pd.DataFrame(rows)
 
 
-def prediction_boundaries(settings: MapSettings, n: int = 150):
-    """Predicted stability codes on a fine grid, for contours: ``(x, y, codes)``.
+def prediction_boundaries(settings: MapSettings, n: int = 200) -> dict:
+    """The paper's stability boundaries of each mode in the map's plane, as curves.
 
-    Sign forcing: Table 1 from the q values alone; Heaviside: Table 3 with eqs. 13-14
-    at ``q~1 = q~3 = 0.5`` (below 1, where they do not enter the criteria for modes 2, 4).
+    Returns ``{mode: [(x, y), ...]}``.  Sign forcing, Table 1: mode 1 loses stability at
+    ``q1 = 2`` and ``q2 = 2``, mode 2 at ``q1 = 0.5`` and ``q2 = 2 q1``, mode 3 at
+    ``q2 = 0.5`` and ``q2 = 0.5 q1``.  Heaviside forcing, eqs. 13-14: mode 2 at
+    ``q~4 = pi/arccos(-delta^_2)`` and mode 4 at ``q~2 = pi/arccos(-delta^_4)``, with
+    ``delta^`` the root of eq. 18 for that mode's ``q~`` (:func:`heaviside_delta_hat`).
+
+    Examples
+    --------
+    >>> from saf_core.simulated_maps import MapSettings, prediction_boundaries
+    >>> curves = prediction_boundaries(MapSettings.for_plane("heaviside"), n=3)
+    >>> [round(float(v), 4) for v in curves[2][0][1]]
+    [1.0, 1.4056, 1.9982]
     """
     lo, hi = PLANES[settings.plane]["range"]
-    x = np.linspace(lo, hi, n)
+    t = np.linspace(lo, hi, n)
     if settings.plane == "sign":
-        codes = np.array([[stability_code_from_q([a, b]) for a in x] for b in x], dtype=object)
-    else:
-        codes = stability_map_q_tilde(x, x).code
-    return x, x, codes
+        const = lambda c: np.full(n, c)                                  # noqa: E731
+        return {1: [(const(2.0), t), (t, const(2.0))],
+                2: [(const(0.5), t), (t, 2 * t)],
+                3: [(t, const(0.5)), (t, 0.5 * t)]}
+    inner = np.linspace(lo + 1e-9, hi - 1e-9, n)
+    delta = np.array([heaviside_delta_hat(q, settings.x0) for q in inner])
+    edge = np.pi / np.arccos(-delta)
+    return {2: [(inner, edge)], 4: [(edge, inner)]}
