@@ -466,7 +466,7 @@ def _memoized(design):
     A design costs 0.5-5 s and notebooks and sweep workers ask for the same parameter
     points again and again.  Two layers hold only the numbers (so callers cannot alias
     each other's chains), failures included: an in-process LRU and a disk cache
-    (:mod:`saf_core._disk_cache`) keyed by the arguments and this module's source.
+    (``saf_core._disk_cache``) keyed by the arguments and this module's source.
     """
     disk = _disk_cache.DiskCache(f"designs/{design.__name__}", _DESIGN_FINGERPRINT)
 

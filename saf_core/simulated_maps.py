@@ -5,7 +5,7 @@ The paper predicts which single-mode limit cycles are stable from the slow flow
 Table 3 with eqs. 13-14 and Fig. 8(d) for Heaviside forcing in the ``(q~2, q~4)``
 plane of a 4-DOF chain with ``q~1, q~3 < 1``) and checks it by simulation at a few
 points.  Here every cell of a grid gets a chain designed for its centre
-(:meth:`Chain.from_q` / :meth:`Chain.from_q_tilde`) and a basin study by exact
+(:meth:`saf_core.chain.Chain.from_q` / :meth:`saf_core.chain.Chain.from_q_tilde`) and a basin study by exact
 simulation (:func:`saf_core.basins.basin_fractions`); the cells run through
 :func:`saf_core.sweeps.sweep`, so a map is resumable and runs on a process pool or a
 dask cluster.
@@ -67,7 +67,7 @@ SLOW_EFOLDS = 3.0
 #: Relative spread of the probe initial conditions around a limit cycle (tiny-basin test).
 PROBE_SPREAD = 0.05
 REASONS = ("tiny basin", "near resonance", "slow transient", "amplitude off", "unexplained")
-#: Basin-study settings of :func:`basin_fractions` that the classification needs.
+#: Defaults of :func:`saf_core.basins.basin_fractions` that the classification needs.
 _SETTLE_DEFAULTS = {"window": 1.0, "settle_checks": 3, "t_max": 40.0}
 
 
@@ -398,7 +398,8 @@ def prediction_boundaries(settings: MapSettings, n: int = 200) -> dict:
     ``q1 = 2`` and ``q2 = 2``, mode 2 at ``q1 = 0.5`` and ``q2 = 2 q1``, mode 3 at
     ``q2 = 0.5`` and ``q2 = 0.5 q1``.  Heaviside forcing, eqs. 13-14: mode 2 at
     ``q~4 = pi/arccos(-delta^_2)`` and mode 4 at ``q~2 = pi/arccos(-delta^_4)``, with
-    ``delta^`` the root of eq. 18 for that mode's ``q~`` (:func:`heaviside_delta_hat`).
+    ``delta^`` the root of eq. 18 for that mode's ``q~``
+    (:func:`saf_core.critical.heaviside_delta_hat`).
 
     Examples
     --------

@@ -157,3 +157,22 @@ def test_switched_system_rejects_bad_arguments():
     ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
     with pytest.raises(ValueError, match="`forcing`"):
         switched_system(ch, 0.02)
+
+
+def test_make_maps_ci_grid_end_to_end(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "make_maps.py"
+    spec = importlib.util.spec_from_file_location("make_maps", path)
+    make_maps = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_maps)
+    assert make_maps.main(["--fidelity", "ci", "--planes", "sign", "--workers", "1",
+                           "--out-dir", str(tmp_path)]) == 0
+    frame, settings = read_map(tmp_path / "maps_sign.parquet")
+    assert settings.n_cells == 2 and len(frame) == 4
+    # every cell's prediction is Table 1 from its q values alone
+    for _, row in frame.iterrows():
+        assert row["code"] == saf.stability_code_from_q([row["q1"], row["q2"]])
+        assert row["agree"] == (row["predicted"] == row["modes_reached"])
+        assert row["agree"] or row["reason"]
