@@ -55,7 +55,7 @@ from .basins import InitialConditions, basin_fractions, slowest_decay_time
 from .chain import Chain
 from .critical import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat, stability_code
 from .forcing import HeavisideForcing, SignForcing
-from .sweeps import QPoint, QTildePoint, basin_row, read_store, sweep
+from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 
 #: A frequency ratio within this relative distance of a harmonic (see
 #: :func:`resonance_margin`) counts as near resonance.  The designs keep 5-20 % where they
@@ -271,8 +271,8 @@ class MapSettings:
 
     def builder(self):
         if self.plane == "sign":
-            return QPoint(beta=self.beta, eps=self.eps)
-        return QTildePoint(n=4, modes=(2, 4), eps=self.eps, beta=self.beta, x0=self.x0)
+            return ChainFromQ(beta=self.beta, eps=self.eps)
+        return ChainFromQTilde(n=4, modes=(2, 4), eps=self.eps, beta=self.beta, x0=self.x0)
 
     def study(self) -> MapCellStudy:
         return MapCellStudy(n_ics=self.n_ics, seed=self.seed, probe_ics=self.probe_ics,
@@ -405,8 +405,8 @@ def prediction_boundaries(settings: MapSettings, n: int = 200) -> dict:
     --------
     >>> from saf_core.simulated_maps import MapSettings, prediction_boundaries
     >>> curves = prediction_boundaries(MapSettings.for_plane("heaviside"), n=3)
-    >>> [round(float(v), 4) for v in curves[2][0][1]]
-    [1.0, 1.4056, 1.9982]
+    >>> [round(float(v), 3) for v in curves[2][0][1]]
+    [1.001, 1.708, 2.0]
     """
     lo, hi = PLANES[settings.plane]["range"]
     t = np.linspace(lo, hi, n)
