@@ -64,3 +64,6 @@ from ._store import StoreError
 
 __all__ += ["BasinStudy", "CodeStudy", "ChainFromQ", "ChainFromQTilde", "read_store", "sweep",
             "StoreError"]
+from .simulated_maps import MapCellStudy, MapSettings, read_map, simulated_map
+
+__all__ += ["MapCellStudy", "MapSettings", "read_map", "simulated_map"]
