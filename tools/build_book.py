@@ -329,7 +329,9 @@ def execute_all(staging: Path, root: Path, fidelity: str, jobs: int, use_cache: 
     for old in records_dir.glob("*.json"):  # none is left over from an earlier build
         old.unlink()
     cache = ExecutionCache(root / "_build" / "cache" / fidelity, enabled=use_cache)
-    env, package = environment_fingerprint(), package_fingerprint()
+    # The data the chapters read (the committed simulated maps) decide outputs like code.
+    env = environment_fingerprint()
+    package = _digest(package_fingerprint(), package_fingerprint(REPO / "book" / "data"))
     pages = notebooks(staging)
     report: dict[str, dict] = {}
     chapters = [p for p in pages if p.stem not in SUMMARY_NOTEBOOKS]
