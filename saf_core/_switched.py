@@ -28,7 +28,7 @@ import numpy as np
 
 from ._validation import check_chain_forcing
 from .chain import Chain
-from .forcing import SignForcing
+from .forcing import HeavisideForcing, SignForcing
 
 #: Samples of the switching function per period of the fastest eigenvalue: a sum of
 #: damped sinusoids has at most one zero and one extremum per eighth of its fastest

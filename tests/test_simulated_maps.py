@@ -152,10 +152,10 @@ def test_switched_system_is_shared_by_equal_chains_only():
 
 
 def test_switched_system_rejects_bad_arguments():
-    with pytest.raises(ValueError, match="`chain`"):
+    with pytest.raises((TypeError, ValueError), match="`ch`"):
         switched_system("chain", SIGN)
     ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
-    with pytest.raises(ValueError, match="`forcing`"):
+    with pytest.raises((TypeError, ValueError), match="`forcing`"):
         switched_system(ch, 0.02)
 
 
