@@ -12,6 +12,13 @@ Heaviside forcing (eq. 12; the cross terms average to zero)::
 
 with independent phases uniform on ``[0, 2*pi)``.  Amplitudes may be signed (the
 flow is odd in each ``A_i``, as in the symmetric phase portraits of Fig. 2).
+
+Two general paths compute ``G`` and ``P`` for any ``n``: the nested phase quadrature
+of :mod:`saf_core._phase_average` (fast for few modes or one dominant contribution,
+but growing about 3x per mode when contributions are comparable) and the
+Bessel-product integrals of :mod:`saf_core._bessel_average` (cost polynomial in
+``n``); ``method="quadrature"`` picks the cheaper one per evaluation.  The Jacobian
+is exact: differentiated closed forms, or Bessel-product integrals.
 """
 from __future__ import annotations
 
@@ -20,16 +27,22 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import integrate, special
 
+from . import _bessel_average as ba
 from . import _phase_average as pa
 from ._validation import (as_amplitudes, as_choice, as_finite_array, as_finite_scalar,
                           as_positive_scalar, as_scalar_in, check_chain_forcing)
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
 
-METHODS = ("auto", "closed_form", "quadrature")
+METHODS = ("auto", "closed_form", "quadrature", "nested", "bessel")
 #: :meth:`SlowFlow.integrate` stops a trajectory whose amplitudes exceed this many times
 #: their natural scale (reported as ``success=False``, never overflowed).
 DIVERGENCE_FACTOR = 1e6
+#: The general path falls back to the nested quadrature when the Bessel integrals'
+#: estimated cost exceeds this (a contribution far below the others stretches their
+#: head interval as 1/min(a)) and there are at most NESTED_MAX_MODES active modes.
+NESTED_SWITCH_COST = 4e4
+NESTED_MAX_MODES = 6
 
 
 def elliptic_b(m):
@@ -65,6 +78,43 @@ def sign_average_two_modes(a1, a2):
     g2 = np.where(a1 >= a2, minor, major)
     zero = big == 0
     return np.where(zero, 0.0, g1), np.where(zero, 0.0, g2)
+
+
+def sign_average_two_modes_jacobian(a1, a2):
+    """``dG_i/da_j`` (2, 2) of the closed form of eqs. 3-4, for positive ``a1 != a2``.
+
+    With ``r = small/big``, ``m = r^2`` and ``B`` of :func:`elliptic_b`:
+    ``dG_big/dr = 4 r (B - K)/pi^2`` and ``dG_small/dr = 4 (K - B)/pi^2``
+    (from ``dE/dm = (E - K)/(2m)``, ``E - K = m (B - K)``).  Singular at ``a1 = a2``,
+    where ``K`` diverges.
+    """
+    a = np.array([a1, a2], dtype=float)
+    big, small = (0, 1) if a[0] >= a[1] else (1, 0)
+    r = a[small] / a[big]
+    K, B = special.ellipk(r * r), elliptic_b(r * r)
+    dg_dr = np.empty(2)
+    dg_dr[big] = 4 / np.pi**2 * r * (B - K)
+    dg_dr[small] = 4 / np.pi**2 * (K - B)
+    dr = np.empty(2)
+    dr[small], dr[big] = 1 / a[big], -r / a[big]
+    return dg_dr[:, None] * dr[None, :]
+
+
+def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
+    """``"nested"`` or ``"bessel"``: the cheaper general path for contributions ``a``.
+
+    Few active modes (closed forms inside the nested method) and contributions far
+    below the others go to the nested quadrature; everything else to the Bessel
+    integrals, whose cost is polynomial in ``n``.
+    """
+    active = a[a > 0]
+    if active.size <= (1 if heaviside else 2):
+        return "nested"
+    scale = active.max()
+    cost = ba.estimated_cost(active / scale, heaviside=heaviside, x0=x0 / scale)
+    if active.size <= NESTED_MAX_MODES and cost > NESTED_SWITCH_COST:
+        return "nested"
+    return "bessel"
 
 
 def _columns(n, k, cos_power, sin_power):
@@ -181,42 +231,94 @@ class SlowFlow:
                 g = np.stack(sign_average_two_modes(a[..., 0], a[..., 1]), axis=-1)
         else:
             flat = np.abs(b).reshape(-1, self.n)
-            g = np.array([sign_average(row) for row in flat]).reshape(A.shape)
+            g = np.array([self._sign_average(row) for row in flat]).reshape(A.shape)
         coupling = self.forcing.eps * self._tip / self._omega
         return -self.decay * A + coupling * np.sign(b) * g
+
+    def _path(self, a, heaviside, x0=0.0):
+        if self.method in ("nested", "bessel"):
+            # the Bessel integrals need enough active modes for their tails to converge
+            if self.method == "bessel" and np.count_nonzero(a) > (1 if heaviside else 2):
+                return "bessel"
+            return "nested"
+        return general_path(a, heaviside, x0)
+
+    def _sign_average(self, a):
+        if self._path(a, False) == "bessel":
+            return ba.sign_average(a)
+        return sign_average(a)
 
     def heaviside_fraction(self, A):
         """``P_i(A)`` of eq. 12: share of ``sin^2(theta_i)`` spent in the active region."""
         A = as_amplitudes(A, self.n)
         p = np.abs(A * self._tip).reshape(-1, self.n)
         x0 = self.forcing.x0
-        return np.array([heaviside_average(row, x0) for row in p]).reshape(A.shape)
+        return np.array([ba.heaviside_average(row, x0) if self._path(row, True, x0) == "bessel"
+                         else heaviside_average(row, x0) for row in p]).reshape(A.shape)
 
     def _heaviside_rhs(self, A):
         return self.decay * A * (-1 + self._gain * self.heaviside_fraction(A))
 
     # -- Jacobian ------------------------------------------------------------------
-    def jacobian(self, A, rel_step=1e-6):
-        """``d(dA/dt)/dA`` of shape ``(..., n, n)`` by central differences of :meth:`rhs`.
+    def jacobian(self, A):
+        """Exact ``d(dA/dt)/dA`` of shape ``(..., n, n)``.
 
-        The right-hand side is accurate to ~1e-11 of the forcing term, so the
-        difference quotient is good to ~1e-7 relative; the averaged flow is smooth
-        (odd in each ``A_i``) everywhere except at the origin under sign forcing,
-        where a ``ValueError`` is raised.
+        Sign forcing: ``-diag(decay) + c_i s_i dG_i/da_k s_k Phi_nk omega_k`` with
+        ``s = sign(b)``; ``dG`` from the differentiated closed forms (one or two active
+        modes, eqs. 3-4) or the Bessel-product integrals.  Along a zero amplitude the
+        flow is smooth (odd), and the derivative is the density of the tip velocity at
+        zero.  Heaviside forcing: the product rule on eq. 12 with ``dP/dp`` from the
+        closed form (one active mode, eq. 18) or the Bessel integrals.  Accurate to
+        ~1e-10 of the forcing term over ``max|b|``.  The sign-forcing flow is not
+        differentiable at the origin: a ``ValueError`` is raised there.
         """
         A = as_amplitudes(A, self.n)
         rel_step = as_scalar_in(rel_step, "rel_step", 1e-12, 0.1, closed="both")
         flat = A.reshape(-1, self.n)
-        if isinstance(self.forcing, SignForcing) and np.any(np.all(flat == 0, axis=1)):
-            raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
-        rows = []
-        for row in flat:
-            h = rel_step * np.maximum(np.abs(row).max(), 1e-300) * np.ones(self.n)
-            steps = np.eye(self.n) * h
-            plus = self.rhs(row + steps)
-            minus = self.rhs(row - steps)
-            rows.append(((plus - minus) / (2 * h[:, None])).T)
+        if isinstance(self.forcing, SignForcing):
+            if np.any(np.all(flat == 0, axis=1)):
+                raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
+            rows = [self._sign_jacobian(row) for row in flat]
+        else:
+            rows = [self._heaviside_jacobian(row) for row in flat]
         return np.array(rows).reshape(A.shape + (self.n,))
+
+    def _sign_jacobian(self, A):
+        speed = self._tip * self._omega
+        b = A * speed
+        a = np.abs(b)
+        s = np.where(b < 0, -1.0, 1.0)  # at b_k = 0 the odd flow's slope is s_k^2 dG_k/da_k
+        active = np.flatnonzero(a > 0)
+        dG = np.zeros((self.n, self.n))
+        zero = np.setdiff1d(np.arange(self.n), active)
+        if active.size == 1:
+            (i,) = active
+            dG[zero, zero] = 1 / (np.pi * a[i])  # (1/pi) int J0(a t) dt
+        elif active.size == 2:
+            i, j = active
+            dG[np.ix_(active, active)] = sign_average_two_modes_jacobian(a[i], a[j])
+            big, small = max(a[i], a[j]), min(a[i], a[j])
+            dG[zero, zero] = 2 * special.ellipk((small / big) ** 2) / (np.pi**2 * big)
+        else:
+            dG = ba.sign_average(a, want_jac=True)[1]
+        coupling = self.forcing.eps * self._tip / self._omega
+        return -np.diag(self.decay) + (coupling * s)[:, None] * dG * (s * speed)[None, :]
+
+    def _heaviside_jacobian(self, A):
+        p = np.abs(A * self._tip)
+        x0 = self.forcing.x0
+        active = np.flatnonzero(p > 0)
+        if active.size >= 2:
+            P, dP = ba.heaviside_average(p, x0, want_jac=True)
+        else:
+            P = heaviside_average(p, x0)
+            dP = np.zeros((self.n, self.n))
+            if active.size == 1:
+                (i,) = active
+                z = float(np.clip(x0 / p[i], -1.0, 1.0))
+                dP[i, i] = -z * np.sqrt(1 - z * z) / (np.pi * p[i])  # eq. 18 differentiated
+        diag = np.diag(self.decay * (-1 + self._gain * P))
+        return diag + (self.decay * A * self._gain)[:, None] * dP * (np.sign(A) * self._tip)[None, :]
 
     # -- trajectories --------------------------------------------------------------
     def amplitude_scale(self) -> float:
