@@ -73,4 +73,125 @@ def run():
     t2c = best_time(lambda: sign_average_two_modes(*a2), repeat=50)
     rows.append(dict(name="rhs n=2 closed form vs general", value=t2c, baseline=t2q, ratio=t2q / t2c,
                      note=f"closed form {t2c * 1e6:.1f} us, general {t2q * 1e6:.1f} us, ratio {t2q / t2c:.1f}x"))
+    rows += scaling_rows() + jacobian_rows() + critical_rows()
+    return rows
+
+
+# ---------------------------------------------------------------------------
+# issue 11: nested quadrature vs Bessel-product integrals, n = 2..20
+# ---------------------------------------------------------------------------
+
+def median_time(fn, repeat=7, budget=3.0):
+    """Median wall time of ``fn`` over up to ``repeat`` calls (fewer if a call is slow)."""
+    times = []
+    start = time.perf_counter()
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+        if time.perf_counter() - start > budget and len(times) >= 1:
+            break
+    return float(np.median(times)), len(times)
+
+
+def contributions(n, kind, seed=11):
+    rng = np.random.default_rng(seed + n)
+    if kind == "comparable":
+        return rng.uniform(0.2, 1.0, n)
+    return np.r_[1.0, rng.uniform(0.02, 0.1, n - 1)]  # one dominant contribution
+
+
+def reference_average(a):
+    """High-accuracy G(a): Bessel integrals with tightened tolerances, contour and panels."""
+    from saf_core import _bessel_average as ba
+
+    saved = ba.TAIL_Z, ba.CONTOUR_STEP, ba.PANEL_PHASE
+    ba.TAIL_Z, ba.CONTOUR_STEP, ba.PANEL_PHASE = 30.0, 0.06, 8.0
+    try:
+        return ba.sign_average(a, tol=1e-14)
+    finally:
+        ba.TAIL_Z, ba.CONTOUR_STEP, ba.PANEL_PHASE = saved
+
+
+NESTED_MAX_N = {"comparable": 8, "dominant": 20}
+
+
+def scaling_rows():
+    from saf_core import _bessel_average as ba
+    from saf_core.slowflow import general_path
+
+    rows = []
+    for kind in ("comparable", "dominant"):
+        for n in list(range(2, 11)) + [12, 14, 16, 20]:
+            if kind == "dominant" and n not in (2, 3, 4, 6, 8, 12, 20):
+                continue
+            a = contributions(n, kind)
+            path = general_path(a)
+            new = (lambda: ba.sign_average(a)) if path == "bessel" else (lambda: sign_average(a))
+            new()
+            t_new, _ = median_time(new, repeat=15)
+            ref = reference_average(a)
+            err_new = np.abs(new() - ref).max()
+            if n <= NESTED_MAX_N[kind]:
+                sign_average(a)
+                t_old, reps = median_time(lambda: sign_average(a), repeat=5, budget=4.0)
+                err_old = np.abs(sign_average(a) - ref).max()
+                old = f"nested {t_old * 1e3:.3g} ms (median of {reps}, error {err_old:.1e})"
+                ratio = t_old / t_new
+            else:
+                t_old, ratio = np.nan, np.nan
+                old = "nested not timed (grows ~3x per mode)"
+            rows.append(dict(name=f"rhs {kind} n={n}", value=t_new, baseline=t_old, ratio=ratio,
+                             note=(f"{path} {t_new * 1e3:.3g} ms (error {err_new:.1e}) | {old}"
+                                   + (f" | {ratio:.3g}x" if np.isfinite(ratio) else ""))))
+    return rows
+
+
+def jacobian_rows():
+    import saf_core as saf
+
+    rows = []
+    for n in (4, 8, 20):
+        rng = np.random.default_rng(n)
+        ch = saf.Chain(rng.uniform(0.3, 2, n), rng.uniform(0.3, 2, n), beta=0.01)
+        sf = saf.SlowFlow(ch, saf.SignForcing(0.02))
+        A = rng.uniform(0.2, 1.0, n) / (ch.tip * ch.omega)  # comparable contributions
+        sf.jacobian(A)
+        t_jac, _ = median_time(lambda: sf.jacobian(A), repeat=9)
+        t_rhs, _ = median_time(lambda: sf.rhs(A), repeat=15)
+        t_fd = 2 * n * t_rhs  # a central difference costs 2n right-hand sides
+        rows.append(dict(name=f"exact Jacobian, sign, n={n}", value=t_jac, baseline=t_fd, ratio=t_fd / t_jac,
+                         note=(f"{t_jac * 1e3:.3g} ms vs central differences 2n x rhs = {t_fd * 1e3:.3g} ms "
+                               f"({t_fd / t_jac:.2g}x)")))
+    return rows
+
+
+def critical_rows():
+    import saf_core as saf
+    from saf_core.slowflow import SlowFlow
+
+    class OldFlow(SlowFlow):
+        """The pre-issue-11 path: nested quadrature and a central-difference Jacobian."""
+
+        def jacobian(self, A, rel_step=1e-6):
+            A = np.asarray(A, float)
+            h = rel_step * max(np.abs(A).max(), 1e-300)
+            cols = [(self.rhs(A + h * e) - self.rhs(A - h * e)) / (2 * h) for e in np.eye(self.n)]
+            return np.array(cols).T
+
+    rows = []
+    rng = np.random.default_rng(8)
+    ch = saf.Chain(rng.uniform(0.3, 2, 8), rng.uniform(0.3, 2, 8), beta=0.01)
+    sign = saf.SignForcing(0.02)
+    new = lambda: saf.find_critical_points(SlowFlow(ch, sign))
+    pts = new()
+    t_new, reps = median_time(new, repeat=3, budget=20.0)
+    t0 = time.perf_counter()
+    old_pts = saf.find_critical_points(OldFlow(ch, sign, method="nested"))
+    t_old = time.perf_counter() - t0
+    same = len(pts) == len(old_pts) and all(
+        p.modes == q.modes and np.allclose(p.amplitudes, q.amplitudes, rtol=1e-6) for p, q in zip(pts, old_pts))
+    rows.append(dict(name="find_critical_points, sign, n=8", value=t_new, baseline=t_old, ratio=t_old / t_new,
+                     note=(f"{t_new:.2f} s (median of {reps}; goal <= 5 s), {len(pts)} points | nested + "
+                           f"finite differences {t_old:.1f} s (one run), same points: {same}")))
     return rows

@@ -516,6 +516,8 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
     or ``bounds``) plus every axis, plane and corner of it; each Newton-type solve
     (``scipy.optimize.root``, analytic Jacobian) that converges is kept once
     (deduplicated in relative amplitude).  The trivial point is not reported.
+    Starts on a face of the box are solved within that face, which the flow leaves
+    invariant.
 
     Examples
     --------
@@ -554,16 +556,28 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
     def scaled(A):
         return sf.rhs(A) / rates
 
-    def scaled_jac(A):
-        return sf.jacobian(A) / rates[:, None]
-
     found = []
     for A0 in starts:
+        # every coordinate face is invariant (the flow is odd in each A_k and its
+        # Jacobian block-diagonal there), so a start on a face is solved on it alone
+        face = np.flatnonzero(A0 != 0)
+
+        def on_face(x, face=face):
+            A = np.zeros(n)
+            A[face] = x
+            return A
+
+        def face_rhs(x, face=face):
+            return sf.rhs(on_face(x))[face] / rates[face]
+
+        def face_jac(x, face=face):
+            return sf.jacobian(on_face(x))[np.ix_(face, face)] / rates[face, None]
+
         try:
-            sol = optimize.root(scaled, A0, jac=scaled_jac, method="hybr", options={"xtol": 1e-13})
+            sol = optimize.root(face_rhs, A0[face], jac=face_jac, method="hybr", options={"xtol": 1e-13})
         except ValueError:  # reached the non-differentiable origin
             continue
-        A = np.abs(sol.x)
+        A = np.abs(on_face(sol.x))
         A[A < 1e-9 * bounds] = 0.0
         if not np.any(A > 0) or np.any(A > 1.5 * bounds):
             continue

@@ -65,3 +65,39 @@ def heaviside_fraction_2(p, x0):
         pts = sorted(np.arccos(x) for s in (-1, 1) if -1 < (x := (-x0 + s * p[1]) / p[0]) < 1)
         out.append(integrate.quad(inner, 0, np.pi, points=pts or None, **QUAD)[0] / np.pi)
     return np.array(out)
+
+
+def monte_carlo_averages(a, x0=None, samples=400_000, seed=0, chunk=50_000):
+    """Monte Carlo ``G_i`` (``x0 is None``: sign, eq. 2) or ``P_i`` (Heaviside, eq. 12)
+    with independent uniform phases; returns (mean, standard error) per component."""
+    a = np.asarray(a, float)
+    rng = np.random.default_rng(seed)
+    total = np.zeros(a.size)
+    total_sq = np.zeros(a.size)
+    for start in range(0, samples, chunk):
+        theta = rng.uniform(0, 2 * np.pi, (min(chunk, samples - start), a.size))
+        if x0 is None:
+            s = np.sin(theta)
+            values = np.sign(s @ a)[:, None] * s
+        else:
+            values = (x0 + np.cos(theta) @ a >= 0)[:, None] * np.sin(theta) ** 2
+        total += values.sum(axis=0)
+        total_sq += (values**2).sum(axis=0)
+    mean = total / samples
+    return mean, np.sqrt((total_sq / samples - mean**2) / samples)
+
+
+def bessel_quad_sign_average(a, i):
+    """``G_i = (2/pi) int J1(a_i t) prod_{j!=i} J0(a_j t) dt/t`` by adaptive ``quad`` on
+    unit-period pieces up to a cut-off where the product's envelope is below 1e-13
+    (for n >= 8 only; the slowly decaying tail of fewer modes is not attempted)."""
+    a = np.asarray(a, float)
+    others = np.delete(a, i)
+    f = lambda t: special.j1(a[i] * t) * np.prod(special.j0(others * t)) / t
+    env = lambda T: np.prod(np.sqrt(2 / (np.pi * a * T))) / T
+    T = 1.0
+    while env(T) * T > 1e-13:
+        T *= 1.25
+    step = np.pi / a.sum()
+    edges = np.append(np.arange(0, T, step), T)
+    return 2 / np.pi * sum(integrate.quad(f, lo, hi, **QUAD)[0] for lo, hi in zip(edges[:-1], edges[1:]))
