@@ -64,14 +64,19 @@ JAC_TOL = 1e-10
 MAX_TAIL_MODES = 12
 #: Contributions below this fraction of the largest are treated to first order:
 #: ``G_j = D a_j`` (``P_j`` at ``p_j = 0``), no effect on the others (error ~ ratio^2).
-TINY_RATIO = 1e-8
+TINY_RATIO = 1e-6
 #: For the Jacobian only, if the integrals would cost more than JAC_COST_LIMIT (a small
 #: contribution stretches the head as 1/min(a)), the first-order treatment is widened
 #: through these ratios (cross derivatives along them are then dropped, an error of
 #: order ratio^(1/2) or less in those entries; enough for Newton steps, and the points
 #: located by :func:`saf_core.find_critical_points` have no such components).
-JAC_TINY_RATIOS = (1e-8, 1e-6, 1e-4, 1e-3, 1e-2)
-JAC_COST_LIMIT = 4e5
+JAC_TINY_RATIOS = (TINY_RATIO, 1e-5, 1e-4, 1e-3, 1e-2)
+JAC_COST_LIMIT = 3e4
+#: The same widening for the averages themselves, beyond RHS_COST_LIMIT and only up to
+#: 1e-4 (measured error <= 7e-10 there).  :func:`saf_core.slowflow.general_path` sends
+#: such cases to the nested quadrature when there are at most 6 active modes.
+RHS_TINY_RATIOS = (TINY_RATIO, 1e-5, 1e-4)
+RHS_COST_LIMIT = 1.5e5
 
 
 def hankel_coefficients(nu: float, terms: int = HANKEL_TERMS) -> np.ndarray:
@@ -306,7 +311,7 @@ def bessel_integrals(a, *, heaviside=False, x0=0.0, want_jac=False, tol=RHS_TOL)
     z = a[:, None] * t[None, :]
     j0 = special.j0(z)
     j1 = special.j1(z)
-    j2 = special.jv(2, z) if want_jac else j1
+    j2 = 2 * j1 / np.where(z > 0, z, 1.0) - j0 if want_jac else j1  # recurrence; jv(2, .) is slower
     out = _head(t, w, j0, j1, j2, float(x0), heaviside, e1, e2, e0, want_jac)
     if use_tail:
         v, dv = _contour_nodes(*CONTOUR_S, CONTOUR_STEP)
@@ -320,16 +325,16 @@ def estimated_cost(a, *, heaviside=False, x0=0.0, want_jac=False, tol=RHS_TOL) -
     return _plan(np.asarray(a, float), x0, heaviside, want_jac, tol)[2]
 
 
-def _split(a, want_jac, heaviside=False, x0=0.0):
+def _split(a, want_jac, tol, heaviside=False, x0=0.0):
     """Positive contributions: those integrated exactly and those treated to first order."""
     a = np.asarray(a, dtype=float)
     positive = np.flatnonzero(a > 0)
     scale = a[positive].max() if positive.size else 1.0
-    for ratio in (JAC_TINY_RATIOS if want_jac else (TINY_RATIO,)):
+    limit = JAC_COST_LIMIT if want_jac else RHS_COST_LIMIT
+    for ratio in JAC_TINY_RATIOS if want_jac else RHS_TINY_RATIOS:
         active = positive[a[positive] >= ratio * scale]
         x = a[active] / scale
-        if estimated_cost(x, heaviside=heaviside, x0=x0 / scale, want_jac=want_jac,
-                          tol=JAC_TOL if want_jac else RHS_TOL) <= JAC_COST_LIMIT:
+        if estimated_cost(x, heaviside=heaviside, x0=x0 / scale, want_jac=want_jac, tol=tol) <= limit:
             break
     return a, active, np.setdiff1d(positive, active), scale
 
@@ -342,7 +347,7 @@ def sign_average(a, *, want_jac=False, tol=RHS_TOL, jac_tol=JAC_TOL):
     (1/pi) int_0^inf prod_j J0(a_j t) dt`` (the density of the tip velocity at 0).
     Needs at least two positive contributions.
     """
-    a, active, small, scale = _split(a, want_jac)
+    a, active, small, scale = _split(a, want_jac, jac_tol if want_jac else tol)
     n = a.size
     x = a[active] / scale  # G is homogeneous of degree 0
     U1, U11, _, U0 = bessel_integrals(x, want_jac=want_jac, tol=jac_tol if want_jac else tol)
@@ -366,7 +371,7 @@ def heaviside_average(p, x0, *, want_jac=False, tol=RHS_TOL, jac_tol=JAC_TOL):
     A zero contribution's own average is ``1/4 + (1/2pi) int sin(x0 t) prod J0 dt/t``;
     every derivative along it vanishes (``P`` is even in each ``p_j``).
     """
-    p, active, _, scale = _split(p, want_jac, True, float(x0))
+    p, active, _, scale = _split(p, want_jac, jac_tol if want_jac else tol, True, float(x0))
     n = p.size
     x = p[active] / scale  # P(lambda p, lambda x0) = P(p, x0)
     y0 = float(x0) / scale

@@ -25,7 +25,8 @@ from .slowflow import SlowFlow, elliptic_b, rest_fraction, sign_average_two_mode
 SIGN_THRESHOLDS = (0.5, 1.0, 2.0)
 #: Thresholds of the Heaviside ratios ``q~`` (Tables 3-4).
 HEAVISIDE_THRESHOLDS = (1.0, 2.0)
-
+#: Accuracy of the Jacobians used for Newton steps in :func:`find_critical_points`.
+NEWTON_JACOBIAN_TOL = 1e-6
 #: Greek letters of the paper's planar saddles in 3-DOF (Fig. 5), by mode pair.
 PLANE_LETTERS = {(1, 2): "alpha", (1, 3): "beta", (2, 3): "gamma"}
 
@@ -571,7 +572,8 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
             return sf.rhs(on_face(x))[face] / rates[face]
 
         def face_jac(x, face=face):
-            return sf.jacobian(on_face(x))[np.ix_(face, face)] / rates[face, None]
+            # Newton steps need few digits; the points' eigenvalues use the default tol
+            return sf.jacobian(on_face(x), tol=NEWTON_JACOBIAN_TOL)[np.ix_(face, face)] / rates[face, None]
 
         try:
             sol = optimize.root(face_rhs, A0[face], jac=face_jac, method="hybr", options={"xtol": 1e-13})

@@ -111,6 +111,9 @@ def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
     if active.size <= (1 if heaviside else 2):
         return "nested"
     scale = active.max()
+    active = active[active >= ba.TINY_RATIO * scale]  # the others enter to first order
+    if active.size <= (1 if heaviside else 2):
+        return "bessel"
     cost = ba.estimated_cost(active / scale, heaviside=heaviside, x0=x0 / scale)
     if active.size <= NESTED_MAX_MODES and cost > NESTED_SWITCH_COST:
         return "nested"
@@ -244,8 +247,14 @@ class SlowFlow:
         return general_path(a, heaviside, x0)
 
     def _sign_average(self, a):
-        if self._path(a, False) == "bessel":
+        path = self._path(a, False)
+        if path == "bessel":
             return ba.sign_average(a)
+        active = np.flatnonzero(a > 0)
+        if active.size == 2 and self.method != "nested":  # a face of the amplitude space: eqs. 3-4
+            g = np.zeros(self.n)
+            g[active] = sign_average_two_modes(*a[active])
+            return g
         return sign_average(a)
 
     def heaviside_fraction(self, A):
@@ -260,7 +269,7 @@ class SlowFlow:
         return self.decay * A * (-1 + self._gain * self.heaviside_fraction(A))
 
     # -- Jacobian ------------------------------------------------------------------
-    def jacobian(self, A):
+    def jacobian(self, A, *, tol=ba.JAC_TOL):
         """Exact ``d(dA/dt)/dA`` of shape ``(..., n, n)``.
 
         Sign forcing: ``-diag(decay) + c_i s_i dG_i/da_k s_k Phi_nk omega_k`` with
@@ -268,22 +277,26 @@ class SlowFlow:
         modes, eqs. 3-4) or the Bessel-product integrals.  Along a zero amplitude the
         flow is smooth (odd), and the derivative is the density of the tip velocity at
         zero.  Heaviside forcing: the product rule on eq. 12 with ``dP/dp`` from the
-        closed form (one active mode, eq. 18) or the Bessel integrals.  Accurate to
-        ~1e-10 of the forcing term over ``max|b|``.  The sign-forcing flow is not
+        closed form (one active mode, eq. 18) or the Bessel integrals, to an absolute
+        accuracy ``tol`` of ``dG/da`` (``dP/dp``) in units of ``1/max(a)`` (a looser
+        ``tol`` is cheaper, e.g. for Newton steps).  The sign-forcing flow is not
         differentiable at the origin: a ``ValueError`` is raised there.
         """
+        tol = float(tol)
+        if not (np.isfinite(tol) and tol > 0):
+            raise ValueError(f"`tol` must be a positive finite number, got {tol!r}")
         A = as_amplitudes(A, self.n)
         rel_step = as_scalar_in(rel_step, "rel_step", 1e-12, 0.1, closed="both")
         flat = A.reshape(-1, self.n)
         if isinstance(self.forcing, SignForcing):
             if np.any(np.all(flat == 0, axis=1)):
                 raise ValueError("`A`: the sign-forcing slow flow is not differentiable at the origin")
-            rows = [self._sign_jacobian(row) for row in flat]
+            rows = [self._sign_jacobian(row, tol) for row in flat]
         else:
-            rows = [self._heaviside_jacobian(row) for row in flat]
+            rows = [self._heaviside_jacobian(row, tol) for row in flat]
         return np.array(rows).reshape(A.shape + (self.n,))
 
-    def _sign_jacobian(self, A):
+    def _sign_jacobian(self, A, tol):
         speed = self._tip * self._omega
         b = A * speed
         a = np.abs(b)
@@ -300,16 +313,16 @@ class SlowFlow:
             big, small = max(a[i], a[j]), min(a[i], a[j])
             dG[zero, zero] = 2 * special.ellipk((small / big) ** 2) / (np.pi**2 * big)
         else:
-            dG = ba.sign_average(a, want_jac=True)[1]
+            dG = ba.sign_average(a, want_jac=True, jac_tol=tol)[1]
         coupling = self.forcing.eps * self._tip / self._omega
         return -np.diag(self.decay) + (coupling * s)[:, None] * dG * (s * speed)[None, :]
 
-    def _heaviside_jacobian(self, A):
+    def _heaviside_jacobian(self, A, tol):
         p = np.abs(A * self._tip)
         x0 = self.forcing.x0
         active = np.flatnonzero(p > 0)
         if active.size >= 2:
-            P, dP = ba.heaviside_average(p, x0, want_jac=True)
+            P, dP = ba.heaviside_average(p, x0, want_jac=True, jac_tol=tol)
         else:
             P = heaviside_average(p, x0)
             dP = np.zeros((self.n, self.n))
