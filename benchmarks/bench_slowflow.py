@@ -173,7 +173,7 @@ def critical_rows():
     class OldFlow(SlowFlow):
         """The pre-issue-11 path: nested quadrature and a central-difference Jacobian."""
 
-        def jacobian(self, A, rel_step=1e-6):
+        def jacobian(self, A, tol=None, rel_step=1e-6):
             A = np.asarray(A, float)
             h = rel_step * max(np.abs(A).max(), 1e-300)
             cols = [(self.rhs(A + h * e) - self.rhs(A - h * e)) / (2 * h) for e in np.eye(self.n)]
@@ -193,5 +193,6 @@ def critical_rows():
         p.modes == q.modes and np.allclose(p.amplitudes, q.amplitudes, rtol=1e-6) for p, q in zip(pts, old_pts))
     rows.append(dict(name="find_critical_points, sign, n=8", value=t_new, baseline=t_old, ratio=t_old / t_new,
                      note=(f"{t_new:.2f} s (median of {reps}; goal <= 5 s), {len(pts)} points | nested + "
-                           f"finite differences {t_old:.1f} s (one run), same points: {same}")))
+                           f"finite differences (same face-restricted solver) {t_old:.1f} s (one run), "
+                           f"same points: {same}")))
     return rows

@@ -345,7 +345,17 @@ def sign_average(a, *, want_jac=False, tol=RHS_TOL, jac_tol=JAC_TOL):
     Zero contributions drop out of the product (``J0(0) = 1``, ``G_k = 0``); the
     derivative along a zero contribution is the one-sided limit ``dG_k/da_k =
     (1/pi) int_0^inf prod_j J0(a_j t) dt`` (the density of the tip velocity at 0).
-    Needs at least two positive contributions.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from saf_core.slowflow import sign_average_two_modes
+    >>> G = sign_average(np.array([1.0, 0.3]))              # eqs. 3-4 in closed form
+    >>> bool(np.allclose(G, sign_average_two_modes(1.0, 0.3), atol=1e-10))
+    True
+    >>> G, dG = sign_average(np.full(20, 0.5), want_jac=True)  # 20 equal modes
+    >>> bool(np.allclose(np.full(20, 0.5) @ dG.T, 0, atol=1e-9))  # homogeneous of degree 0
+    True
     """
     a, active, small, scale = _split(a, want_jac, jac_tol if want_jac else tol)
     n = a.size
@@ -370,6 +380,12 @@ def heaviside_average(p, x0, *, want_jac=False, tol=RHS_TOL, jac_tol=JAC_TOL):
 
     A zero contribution's own average is ``1/4 + (1/2pi) int sin(x0 t) prod J0 dt/t``;
     every derivative along it vanishes (``P`` is even in each ``p_j``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bool(np.allclose(heaviside_average(np.array([0.3, 0.2, 0.1]), 0.0), 0.25, atol=1e-12))
+    True
     """
     p, active, _, scale = _split(p, want_jac, jac_tol if want_jac else tol, True, float(x0))
     n = p.size

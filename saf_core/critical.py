@@ -509,6 +509,20 @@ def _make_point(sf: SlowFlow, A) -> CriticalPoint:
 MAX_STARTS = 100_000
 
 
+def _last_value(fn):
+    """Remember ``fn``'s last argument and result: scipy's ``hybr`` evaluates the function
+    and the Jacobian at the start once to check their shapes, then again to begin."""
+    last = {}
+
+    def wrapper(x):
+        key = np.asarray(x, dtype=float).tobytes()
+        if last.get("key") != key:
+            last["key"], last["value"] = key, fn(x)
+        return last["value"].copy()
+
+    return wrapper
+
+
 def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds=None,
                          tol: float = 1e-10) -> CriticalPoints:
     """Multi-start root finding for every critical point in the non-negative orthant.
@@ -568,9 +582,11 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
             A[face] = x
             return A
 
+        @_last_value
         def face_rhs(x, face=face):
             return sf.rhs(on_face(x))[face] / rates[face]
 
+        @_last_value
         def face_jac(x, face=face):
             # Newton steps need few digits; the points' eigenvalues use the default tol
             return sf.jacobian(on_face(x), tol=NEWTON_JACOBIAN_TOL)[np.ix_(face, face)] / rates[face, None]

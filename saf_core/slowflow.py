@@ -87,6 +87,12 @@ def sign_average_two_modes_jacobian(a1, a2):
     ``dG_big/dr = 4 r (B - K)/pi^2`` and ``dG_small/dr = 4 (K - B)/pi^2``
     (from ``dE/dm = (E - K)/(2m)``, ``E - K = m (B - K)``).  Singular at ``a1 = a2``,
     where ``K`` diverges.
+
+    Examples
+    --------
+    >>> J = sign_average_two_modes_jacobian(1.0, 0.4)
+    >>> bool(np.allclose(J @ [1.0, 0.4], 0))   # G is homogeneous of degree 0
+    True
     """
     a = np.array([a1, a2], dtype=float)
     big, small = (0, 1) if a[0] >= a[1] else (1, 0)
@@ -106,6 +112,13 @@ def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
     Few active modes (closed forms inside the nested method) and contributions far
     below the others go to the nested quadrature; everything else to the Bessel
     integrals, whose cost is polynomial in ``n``.
+
+    Examples
+    --------
+    >>> general_path(np.array([1.0, 0.8, 0.6, 0.4, 0.3, 0.5, 0.7, 0.9]))
+    'bessel'
+    >>> general_path(np.array([1.0, 0.6, 1e-4]))   # 1/min(a) would stretch the Bessel head
+    'nested'
     """
     active = a[a > 0]
     if active.size <= (1 if heaviside else 2):
@@ -183,9 +196,12 @@ class SlowFlow:
     ----------
     chain : Chain
     forcing : SignForcing or HeavisideForcing
-    method : {"auto", "closed_form", "quadrature"}
+    method : {"auto", "closed_form", "quadrature", "nested", "bessel"}
         ``"auto"`` uses the closed forms where they exist (one mode; two modes under
-        sign forcing, eqs. 3-4) and the general phase-average quadrature otherwise.
+        sign forcing, eqs. 3-4) and the general path otherwise.  ``"quadrature"`` is the
+        general path, choosing per evaluation the cheaper of the nested phase quadrature
+        and the Bessel-product integrals (:func:`general_path`); ``"nested"`` and
+        ``"bessel"`` force one of them.
 
     Examples
     --------
