@@ -44,7 +44,7 @@ from scipy import special
 PANEL_NODES = 20
 PANEL_PHASE = 14.0
 #: Hankel expansion terms and the smallest argument where the tail uses them: the
-#: first neglected term is < 1e-13 relative at |z| >= TAIL_Z.
+#: first neglected term is ~4e-13 relative at |z| = TAIL_Z (a_16(0) ~ 6e6).
 HANKEL_TERMS = 16
 TAIL_Z = 16.0
 #: Trapezoid rule on the tail contour ``t = T (1 + i v)`` after the double-exponential
@@ -218,9 +218,8 @@ def _tail(a, T, x0, heaviside, e1, e2, e0, want_jac, v, dv, hankel, cutoff):
     log_amp = 0.0
     for j in range(m):
         log_amp += 0.5 * np.log(2.0 / (np.pi * a[j]))
+    # each factor is half a sum of two exponentials, sin(x0 t) = (e^{i x0 t} - e^{-i x0 t})/(2i) too
     amp = np.exp(log_amp) * 0.5**factors
-    if heaviside:
-        amp *= 1.0  # sin(x0 t) = (e^{i x0 t} - e^{-i x0 t})/(2i): the 1/2 is counted above
     half_power = 0.5 * m + 1.0  # t^-(m/2) from the Bessel factors, 1/t from the weight
     for q in range(v.size):
         t = T * (1.0 + 1j * v[q])

@@ -184,3 +184,24 @@ def test_find_critical_points_finds_the_same_points_as_before(case):
         assert np.allclose(new.amplitudes, old["amplitudes"], rtol=1e-7, atol=1e-12)
         assert np.allclose(np.sort(np.real(new.eigenvalues)), np.sort(old["eigenvalues_real"]),
                            rtol=1e-5, atol=1e-7 * np.abs(old["eigenvalues_real"]).max())
+
+
+def test_jacobian_tol_is_checked_and_looser_tol_stays_close():
+    ch = random_chain(4, 9)
+    sf = saf.SlowFlow(ch, SIGN)
+    A = np.array([0.3, 0.2, 0.25, 0.4]) / (ch.tip * ch.omega)
+    for bad in (0, -1e-3, np.nan):
+        with pytest.raises(ValueError, match="`tol` must be a positive finite number"):
+            sf.jacobian(A, tol=bad)
+    tight, loose = sf.jacobian(A), sf.jacobian(A, tol=1e-6)
+    assert np.allclose(tight, loose, rtol=0, atol=1e-5 * np.abs(tight).max())
+
+
+@pytest.mark.parametrize("A", [0.005, 0.02, 0.05, 0.3])
+def test_sdof_heaviside_jacobian_is_the_slope_of_eq_18(A):
+    beta, eps, x0 = 0.02, 0.03, 0.01
+    ch = saf.Chain([1.0], [1.0], beta=beta)
+    sf = saf.SlowFlow(ch, saf.HeavisideForcing(eps, x0))
+    f = lambda a: saf.heaviside_sdof_rhs(a, omega=1.0, beta=beta, q_tilde=eps / beta, x0=x0)
+    h = 1e-6 * A
+    assert sf.jacobian([A])[0, 0] == pytest.approx((f(A + h) - f(A - h)) / (2 * h), rel=1e-7, abs=1e-12)
