@@ -27,6 +27,9 @@ SIGN_THRESHOLDS = (0.5, 1.0, 2.0)
 HEAVISIDE_THRESHOLDS = (1.0, 2.0)
 #: Accuracy of the Jacobians used for Newton steps in :func:`find_critical_points`.
 NEWTON_JACOBIAN_TOL = 1e-6
+#: Iterates of :func:`find_critical_points` with a component below this fraction of its
+#: bound continue on the face without it.
+SNAP_FRACTION = 1e-3
 #: Greek letters of the paper's planar saddles in 3-DOF (Fig. 5), by mode pair.
 PLANE_LETTERS = {(1, 2): "alpha", (1, 3): "beta", (2, 3): "gamma"}
 
@@ -523,6 +526,58 @@ def _last_value(fn):
     return wrapper
 
 
+class _LeftFace(Exception):
+    """An iterate came within the snap distance of a smaller face."""
+
+    def __init__(self, A):
+        super().__init__()
+        self.A = A
+
+
+def _solve_on_faces(sf: SlowFlow, A0, rates, snap):
+    """Newton-type solve (``hybr``) from ``A0`` within its face of the amplitude space.
+
+    Every coordinate face is invariant (the flow is odd in each ``A_k`` and its Jacobian
+    block-diagonal there), so a start on a face is solved on it alone.  An iterate whose
+    component falls below ``snap`` is heading for a smaller face: the solve restarts
+    there (such iterates would make the Bessel integrals long, ~1/ratio).  Returns the
+    final amplitudes, or None when the non-differentiable origin is reached.
+    """
+    n = A0.size
+    A0 = np.asarray(A0, dtype=float)
+    while True:
+        face = np.flatnonzero(A0 != 0)
+        if face.size == 0:
+            return None
+
+        def on_face(x, face=face):
+            A = np.zeros(n)
+            A[face] = x
+            return A
+
+        @_last_value
+        def face_rhs(x, face=face):
+            A = on_face(x)
+            near = (A != 0) & (np.abs(A) < snap)
+            if np.any(near) and not np.all(near | (A == 0)):
+                raise _LeftFace(np.where(near, 0.0, A))
+            return sf.rhs(A)[face] / rates[face]
+
+        @_last_value
+        def face_jac(x, face=face):
+            # Newton steps need few digits; the points' eigenvalues use the default tol
+            return sf.jacobian(on_face(x), tol=NEWTON_JACOBIAN_TOL)[np.ix_(face, face)] / rates[face, None]
+
+        try:
+            sol = optimize.root(face_rhs, A0[face], jac=face_jac, method="hybr", options={"xtol": 1e-13})
+        except _LeftFace as left:
+            A0 = left.A
+            continue
+        except ValueError:  # reached the non-differentiable origin
+            return None
+        return on_face(sol.x)
+
+
 def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds=None,
                          tol: float = 1e-10) -> CriticalPoints:
     """Multi-start root finding for every critical point in the non-negative orthant.
@@ -532,7 +587,8 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
     (``scipy.optimize.root``, analytic Jacobian) that converges is kept once
     (deduplicated in relative amplitude).  The trivial point is not reported.
     Starts on a face of the box are solved within that face, which the flow leaves
-    invariant.
+    invariant; an iterate that comes within ``SNAP_FRACTION`` of a smaller face
+    continues on it.
 
     Examples
     --------
@@ -573,29 +629,10 @@ def find_critical_points(sf: SlowFlow, n_starts: int = 60, seed: int = 0, bounds
 
     found = []
     for A0 in starts:
-        # every coordinate face is invariant (the flow is odd in each A_k and its
-        # Jacobian block-diagonal there), so a start on a face is solved on it alone
-        face = np.flatnonzero(A0 != 0)
-
-        def on_face(x, face=face):
-            A = np.zeros(n)
-            A[face] = x
-            return A
-
-        @_last_value
-        def face_rhs(x, face=face):
-            return sf.rhs(on_face(x))[face] / rates[face]
-
-        @_last_value
-        def face_jac(x, face=face):
-            # Newton steps need few digits; the points' eigenvalues use the default tol
-            return sf.jacobian(on_face(x), tol=NEWTON_JACOBIAN_TOL)[np.ix_(face, face)] / rates[face, None]
-
-        try:
-            sol = optimize.root(face_rhs, A0[face], jac=face_jac, method="hybr", options={"xtol": 1e-13})
-        except ValueError:  # reached the non-differentiable origin
+        A = _solve_on_faces(sf, A0, rates, SNAP_FRACTION * bounds)
+        if A is None:
             continue
-        A = np.abs(on_face(sol.x))
+        A = np.abs(A)
         A[A < 1e-9 * bounds] = 0.0
         if not np.any(A > 0) or np.any(A > 1.5 * bounds):
             continue
