@@ -193,6 +193,6 @@ def critical_rows():
         p.modes == q.modes and np.allclose(p.amplitudes, q.amplitudes, rtol=1e-6) for p, q in zip(pts, old_pts))
     rows.append(dict(name="find_critical_points, sign, n=8", value=t_new, baseline=t_old, ratio=t_old / t_new,
                      note=(f"{t_new:.2f} s (median of {reps}; goal <= 5 s), {len(pts)} points | nested + "
-                           f"finite differences (same face-restricted solver) {t_old:.1f} s (one run), "
+                           f"finite differences (same solver: face-restricted, snapping) {t_old:.1f} s (one run), "
                            f"same points: {same}")))
     return rows

@@ -43,6 +43,10 @@ DIVERGENCE_FACTOR = 1e6
 #: head interval as 1/min(a)) and there are at most NESTED_MAX_MODES active modes.
 NESTED_SWITCH_COST = 4e4
 NESTED_MAX_MODES = 6
+#: With one contribution at least the sum of the others, the nested levels have no
+#: reachable kinks and cost ~0.2 ms per mode: used whenever the Bessel estimate is higher
+#: (this cost is ~1.3 ms).
+DOMINANT_SWITCH_COST = 3e4
 
 
 def elliptic_b(m):
@@ -109,8 +113,9 @@ def sign_average_two_modes_jacobian(a1, a2):
 def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
     """``"nested"`` or ``"bessel"``: the cheaper general path for contributions ``a``.
 
-    Few active modes (closed forms inside the nested method) and contributions far
-    below the others go to the nested quadrature; everything else to the Bessel
+    Few active modes (closed forms inside the nested method), contributions far below
+    the others and, when the Bessel integrals would be long, one contribution at least
+    the sum of the others go to the nested quadrature; everything else to the Bessel
     integrals, whose cost is polynomial in ``n``.
 
     Examples
@@ -130,6 +135,8 @@ def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
     cost = ba.estimated_cost(active / scale, heaviside=heaviside, x0=x0 / scale)
     if active.size <= NESTED_MAX_MODES and cost > NESTED_SWITCH_COST:
         return "nested"
+    if cost > DOMINANT_SWITCH_COST and 2 * active.max() >= active.sum():
+        return "nested"  # no kink reachable: the nested levels stay cheap for any n
     return "bessel"
 
 
