@@ -305,11 +305,8 @@ class SlowFlow:
         ``tol`` is cheaper, e.g. for Newton steps).  The sign-forcing flow is not
         differentiable at the origin: a ``ValueError`` is raised there.
         """
-        tol = float(tol)
-        if not (np.isfinite(tol) and tol > 0):
-            raise ValueError(f"`tol` must be a positive finite number, got {tol!r}")
+        tol = as_positive_scalar(tol, "tol")
         A = as_amplitudes(A, self.n)
-        rel_step = as_scalar_in(rel_step, "rel_step", 1e-12, 0.1, closed="both")
         flat = A.reshape(-1, self.n)
         if isinstance(self.forcing, SignForcing):
             if np.any(np.all(flat == 0, axis=1)):

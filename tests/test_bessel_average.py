@@ -191,7 +191,7 @@ def test_jacobian_tol_is_checked_and_looser_tol_stays_close():
     sf = saf.SlowFlow(ch, SIGN)
     A = np.array([0.3, 0.2, 0.25, 0.4]) / (ch.tip * ch.omega)
     for bad in (0, -1e-3, np.nan):
-        with pytest.raises(ValueError, match="`tol` must be a positive finite number"):
+        with pytest.raises(ValueError, match="`tol` must be positive and finite"):
             sf.jacobian(A, tol=bad)
     tight, loose = sf.jacobian(A), sf.jacobian(A, tol=1e-6)
     assert np.allclose(tight, loose, rtol=0, atol=1e-5 * np.abs(tight).max())

@@ -40,7 +40,7 @@ SF = saf.SlowFlow(CH, SIGN)
     (lambda: SF.integrate([0.1, 0.1], (0, 10), t_eval=[np.nan]), "`t_eval`"),
     (lambda: SF.integrate([0.1, 0.1], (0, 10), t_eval=[20.0]), "`t_eval`"),
     (lambda: SF.integrate([0.1, 0.1], (0, 10), rtol=-1), "`rtol`"),
-    (lambda: SF.jacobian([0.1, 0.1], rel_step=0), "`rel_step`"),
+    (lambda: SF.jacobian([0.1, 0.1], tol=0), "`tol`"),
     (lambda: saf.modal_amplitudes(None, CH), "`res`"),
     (lambda: saf.modal_amplitudes((np.zeros(3), np.zeros(3)), CH), "`res`"),
     (lambda: saf.modal_amplitudes((np.full(2, np.nan), np.zeros(2)), CH), "`res`"),

@@ -59,7 +59,7 @@ def entry_points():
         "HeavisideForcing": (saf.HeavisideForcing, dict(eps=0.05, x0=0.03)),
         "SlowFlow": (saf.SlowFlow, dict(chain=ch, forcing=sign, method="auto")),
         "SlowFlow.rhs": (sf.rhs, dict(A=[0.5, 0.1])),
-        "SlowFlow.jacobian": (sf.jacobian, dict(A=[0.5, 0.1], rel_step=1e-6)),
+        "SlowFlow.jacobian": (sf.jacobian, dict(A=[0.5, 0.1], tol=1e-10)),
         "SlowFlow.integrate": (sf.integrate, dict(A0=[0.5, 0.1], t_span=(0.0, 5.0),
                                                   t_eval=None, rtol=1e-6, atol=None)),
         "simulate": (saf.simulate, dict(ch=ch, forcing=sign, x0=[0.1, 0.0], v0=[0.0, 0.0],
