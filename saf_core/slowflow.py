@@ -44,8 +44,8 @@ DIVERGENCE_FACTOR = 1e6
 NESTED_SWITCH_COST = 4e4
 NESTED_MAX_MODES = 6
 #: With one contribution at least the sum of the others, the nested levels have no
-#: reachable kinks and cost ~0.2 ms per mode: used whenever the Bessel estimate is higher
-#: (this cost is ~1.3 ms).
+#: reachable kinks and cost ~0.1-0.2 ms per mode: used for three modes (measured 0.80-1.56x
+#: the Bessel time there) and whenever the Bessel estimate is higher (this cost is ~1.3 ms).
 DOMINANT_SWITCH_COST = 3e4
 
 
@@ -135,7 +135,7 @@ def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
     cost = ba.estimated_cost(active / scale, heaviside=heaviside, x0=x0 / scale)
     if active.size <= NESTED_MAX_MODES and cost > NESTED_SWITCH_COST:
         return "nested"
-    if cost > DOMINANT_SWITCH_COST and 2 * active.max() >= active.sum():
+    if 2 * active.max() >= active.sum() and (cost > DOMINANT_SWITCH_COST or active.size <= 3):
         return "nested"  # no kink reachable: the nested levels stay cheap for any n
     return "bessel"
 
