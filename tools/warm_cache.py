@@ -17,9 +17,10 @@ def warm() -> float:
 
     ch = saf.Chain(masses=[1.0, 0.5, 0.05], stiffnesses=[1.0, 0.8, 0.79], beta=0.02)
     for forcing in (saf.SignForcing(0.02), saf.HeavisideForcing(0.05, 0.03)):
-        res = saf.simulate(ch, forcing, [0.01, 0.0, 0.0], [0.0, 0.0, 0.05], (0.0, 20.0),
-                           t_eval=np.linspace(0.0, 20.0, 5))
-        res.state_at([10.0])
+        start_state = ([0.01, 0.0, 0.0], [0.0, 0.0, 0.05], (0.0, 20.0))
+        # streamed output (t_eval) and dense output (state_at) are separate compiled paths
+        saf.simulate(ch, forcing, *start_state, t_eval=np.linspace(0.0, 20.0, 5))
+        saf.simulate(ch, forcing, *start_state).state_at([10.0])
         saf.basin_fractions(ch, forcing, n_ics=2, t_max=1.0, progress=False, n_workers=1)
         flow = saf.SlowFlow(ch, forcing)
         flow.rhs(np.array([0.3, 0.2, 0.1]))
