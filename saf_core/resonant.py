@@ -1,0 +1,603 @@
+"""Resonant slow flow of a near-commensurate mode pair: phase-locked limit cycles.
+
+The averaging of eq. 2 (sign forcing) and eq. 12 (Heaviside forcing) treats every
+modal phase as independent and uniform.  When two modes ``i, j`` satisfy
+``r omega_j ~ p omega_i`` for small coprime integers ``p, r``, the combination
+
+    psi = r theta_j - p theta_i
+
+changes slowly, and averaging over it is no longer justified.  This module averages
+over the fast phase only, with ``psi`` held fixed.
+
+Derivation
+----------
+With ``y_k = A_k cos(theta_k)``, ``ydot_k = -omega_k A_k sin(theta_k)`` and
+``theta_k = omega_k t + phi_k``, variation of parameters applied to the modal equation
+``ydot_k' + beta omega_k^2 ydot_k + omega_k^2 y_k = Phi_nk f`` gives exactly
+
+    dA_k/dt = -(Phi_nk f - beta omega_k^2 ydot_k) sin(theta_k) / omega_k,
+    A_k dphi_k/dt = -(Phi_nk f - beta omega_k^2 ydot_k) cos(theta_k) / omega_k.
+
+The damping term averages to ``-d_k A_k`` (``d_k = beta omega_k^2/2``) in the first line
+and to zero in the second.  Both tip forces become functions of the phases: sign
+forcing ``f = -eps S`` with ``S = sign(sum_m b_m sin theta_m)``, ``b_m = Phi_nm omega_m A_m``;
+Heaviside forcing ``f = -eps H sum_m b_m sin theta_m`` with
+``H = H(x0 + sum_m Phi_nm A_m cos theta_m)``.  Writing ``c_k = eps Phi_nk / omega_k``,
+
+    dA_k/dt = -d_k A_k + c_k G_k,        A_k dphi_k/dt = c_k C_k,
+    sign:       G_k = <S sin theta_k>,                  C_k = <S cos theta_k>,
+    Heaviside:  G_k = sum_m b_m <H sin theta_m sin theta_k>,
+                C_k = sum_m b_m <H sin theta_m cos theta_k>,
+
+and ``dpsi/dt = (r omega_j - p omega_i) + r dphi_j/dt - p dphi_i/dt``.  The averages
+``< >`` run over the phases that stay fast: every mode outside the pair independently
+(as in :class:`saf_core.slowflow.SlowFlow`), and the pair along the closed curve
+``r theta_j - p theta_i = psi`` of the torus, parametrised as ``theta_i = r u``,
+``theta_j = p u + psi/r`` with ``u`` uniform on ``[0, 2 pi)``.  (With independent phases
+the Heaviside cross terms ``m != k`` vanish and ``C_k = 0``: eqs. 2 and 12 return.)
+
+*1:1, closed form.*  For ``p = r = 1`` the pair's contribution to the switching
+function is one sinusoid of the fast phase: ``b_i sin theta_i + b_j sin theta_j =
+R sin(theta_i + chi)`` with ``R e^{i chi} = b_i + b_j e^{i psi}`` (sign forcing; for
+Heaviside the same with ``Phi_n A`` in place of ``b`` and cosines).  The pair then acts
+like one mode of amplitude ``R`` whose average ``g = <S sin u>`` (``u = theta_i + chi``)
+is the independent-phase average of :mod:`saf_core.slowflow`, while ``<S cos u> = 0``,
+so that
+
+    G_i = cos(chi) g,   C_i = sin(chi) g,   G_j = cos(psi - chi) g,   C_j = sin(chi - psi) g.
+
+For ``n = 2`` this is ``g = 2/pi``: the whole resonant flow is elementary,
+
+    dA_i/dt = -d_i A_i + (2 c_i/pi) (b_i + b_j cos psi)/R,
+    dA_j/dt = -d_j A_j + (2 c_j/pi) (b_j + b_i cos psi)/R,
+    dpsi/dt = Delta - (2/pi) (sin psi / R) (c_j b_i / A_j + c_i b_j / A_i).
+
+Under Heaviside forcing the needed averages are ``<H>``, ``<H sin^2 u>`` (the functions
+of eq. 18) and ``<H cos 2u> = <H> - 2 <H sin^2 u>``, again from the same machinery.
+
+*Any p:r.*  Along the curve the switching function is a trigonometric polynomial in
+``u`` (plus the offset ``x0`` and the contribution ``c`` of the other modes).  Its zeros
+-- the kinks -- are the unit-circle roots of the associated algebraic polynomial, so
+every average is a sum of exact integrals of ``e^{iku}`` over the intervals between
+consecutive zeros.  The other modes' phases, where their amplitudes are non-zero, are
+integrated by the periodic trapezoid rule over ``OTHER_MODE_NODES`` points each (the
+integrand is continuous there, with square-root kinks; zero amplitudes cost nothing).
+
+Far from resonance ``psi`` rotates at ``~Delta`` and its average over ``[0, 2 pi)`` of the
+amplitude equations is the full-torus average, i.e. :class:`SlowFlow` exactly (the
+map ``(u, psi) -> (theta_i, theta_j)`` preserves the measure).
+
+A locked state -- a periodic motion with both modes at commensurate frequencies -- is a
+critical point ``dA = 0, dpsi = 0`` with both pair amplitudes non-zero.  Near a mode-``i``
+limit cycle the partner ``j`` is driven by the ``p``-th harmonic of the tip force; its
+amplitude is then about ``2 c_j/(pi sqrt(d_j^2 + Delta^2))`` (1:1, sign), which the
+independent-phase theory sets to zero.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import integrate, optimize
+
+from . import _phase_average as pa
+from ._validation import as_amplitudes, as_finite_scalar
+from .chain import AveragingValidityWarning, Chain
+from .critical import axial_amplitudes, code_from_growth, heaviside_axial_growth, sign_axial_growth
+from .forcing import HeavisideForcing, SignForcing
+from .slowflow import sign_average, sign_average_two_modes
+
+METHODS = ("auto", "one_to_one", "general")
+#: Trapezoid nodes per phase of an active mode outside the pair (general p:r path).
+OTHER_MODE_NODES = 48
+#: A unit-circle root of the switching polynomial is accepted within this distance
+#: of |z| = 1 (spurious extra cuts are harmless: interval signs come from midpoints).
+ROOT_CIRCLE_TOL = 1e-6
+#: Detunings are scanned up to this many times the pair's largest decay rate when
+#: looking for the locking width; beyond it no locking effect was found (measured in
+#: tests/test_resonant.py, the widths found there are below 10).
+LOCKING_SCAN = 40.0
+
+
+def _check_ratio(ratio):
+    try:
+        p, r = (int(v) for v in ratio)
+        ok = all(float(v) == int(v) for v in ratio)
+    except (TypeError, ValueError):
+        raise ValueError(f"`ratio` must be two positive integers (p, r), got {ratio!r}") from None
+    if not ok or p < 1 or r < 1 or math.gcd(p, r) != 1:
+        raise ValueError(f"`ratio` must be two coprime positive integers (p, r), got {ratio!r}")
+    return p, r
+
+
+def _check_modes(modes, n):
+    try:
+        i, j = (int(m) for m in modes)
+    except (TypeError, ValueError):
+        raise ValueError(f"`modes` must be two mode numbers (1-based), got {modes!r}") from None
+    if i == j or not (1 <= i <= n and 1 <= j <= n):
+        raise ValueError(f"`modes` must be two distinct modes in 1..{n}, got {modes!r}")
+    return i - 1, j - 1
+
+
+class ResultList(tuple):
+    """A tuple of result records (frozen dataclasses with ``as_row``) with :meth:`to_frame`."""
+
+    def to_frame(self):
+        import pandas as pd
+
+        return pd.DataFrame([item.as_row() for item in self])
+
+
+@dataclass(frozen=True, eq=False)
+class LockedState:
+    """A phase-locked critical point of :class:`ResonantSlowFlow`.
+
+    Attributes
+    ----------
+    amplitudes : ndarray (n,)
+        Modal amplitudes; only the pair's are non-zero.
+    psi : float
+        Locked phase combination ``r theta_j - p theta_i`` in ``[0, 2 pi)``.
+    eigenvalues : ndarray (n + 1,)
+        Of the Jacobian in ``(A_1..A_n, psi)``, sorted by real part.
+    stable : bool
+    kind : str
+        ``"node"`` (stable), ``"saddle"`` or ``"source"``.
+    dominant, partner : int
+        1-based modes: ``dominant`` has the larger modal amplitude.
+    partner_share : float
+        ``A_partner / A_dominant``.
+    modes, ratio : tuple
+        The pair ``(i, j)`` (1-based) and ``(p, r)``.
+    """
+
+    amplitudes: np.ndarray
+    psi: float
+    eigenvalues: np.ndarray
+    stable: bool
+    kind: str
+    dominant: int
+    partner: int
+    partner_share: float
+    modes: tuple
+    ratio: tuple
+
+    @property
+    def label(self) -> str:
+        """``"1<2"``: the locked cycle of mode 1 carrying mode 2 along."""
+        return f"{self.dominant}<{self.partner}"
+
+    def as_row(self) -> dict:
+        row = {"label": self.label, "dominant": self.dominant, "partner": self.partner,
+               "partner_share": self.partner_share, "psi": self.psi, "kind": self.kind,
+               "stable": self.stable}
+        row.update({f"A{k + 1}": a for k, a in enumerate(self.amplitudes)})
+        row["max_re_lambda"] = float(np.max(np.real(self.eigenvalues)))
+        return row
+
+
+@dataclass
+class ResonantTrajectory:
+    """Result of :meth:`ResonantSlowFlow.integrate`: ``t``, amplitudes ``A`` (n, len(t)), ``psi``."""
+
+    t: np.ndarray
+    A: np.ndarray
+    psi: np.ndarray
+    success: bool
+    message: str
+
+    def to_frame(self):
+        import pandas as pd
+
+        df = pd.DataFrame(self.A.T, columns=[f"A{i + 1}" for i in range(self.A.shape[0])])
+        df.insert(0, "t", self.t)
+        df["psi"] = self.psi
+        return df
+
+
+# ---------------------------------------------------------------------------------
+# exact averages along the resonant curve (general p:r)
+# ---------------------------------------------------------------------------------
+
+def _laurent_eval(coef, u):
+    """Real trigonometric polynomial ``sum_k coef[k+K] e^{iku}`` and its derivative at ``u``."""
+    K = (coef.size - 1) // 2
+    k = np.arange(-K, K + 1)
+    e = np.exp(1j * np.multiply.outer(u, k))
+    return np.real(e @ coef), np.real(e @ (1j * k * coef))
+
+
+def _interval_weights(coef, heaviside):
+    """Cut points of ``T(u) = sum coef e^{iku}`` on ``[0, 2 pi]`` and the weight of each interval
+    (``sign(T)`` for sign forcing, ``H(T)`` for Heaviside)."""
+    K = (coef.size - 1) // 2
+    poly = coef[::-1]  # z^K T(z), highest power first
+    nz = np.flatnonzero(np.abs(poly) > 1e-300)
+    cuts = np.empty(0)
+    if nz.size and nz[-1] > nz[0]:
+        roots = np.roots(poly[nz[0]:])
+        on_circle = roots[np.abs(np.abs(roots) - 1) < ROOT_CIRCLE_TOL]
+        if on_circle.size:
+            cuts = np.mod(np.angle(on_circle), 2 * np.pi)
+            for _ in range(2):  # Newton polish on the real function
+                value, slope = _laurent_eval(coef, cuts)
+                step = np.where(np.abs(slope) > 1e-12 * np.max(np.abs(coef)), value / np.where(
+                    slope == 0, 1.0, slope), 0.0)
+                cuts = np.mod(cuts - np.clip(step, -1e-3, 1e-3), 2 * np.pi)
+    edges = np.unique(np.concatenate([[0.0, 2 * np.pi], cuts]))
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    value, _ = _laurent_eval(coef, mid)
+    w = (value > 0).astype(float) if heaviside else np.sign(value)
+    return edges, w, K
+
+
+def _fourier_weights(edges, w, freqs):
+    """``W(k) = (1/2pi) int w(u) e^{iku} du`` for each integer ``k`` in ``freqs``."""
+    out = np.empty(len(freqs), dtype=complex)
+    a, b = edges[:-1], edges[1:]
+    for n, k in enumerate(freqs):
+        if k == 0:
+            out[n] = np.sum(w * (b - a))
+        else:
+            out[n] = np.sum(w * (np.exp(1j * k * b) - np.exp(1j * k * a))) / (1j * k)
+    return out / (2 * np.pi)
+
+
+class ResonantSlowFlow:
+    """Averaged equations of a chain with the phase combination of one mode pair held slow.
+
+    Parameters
+    ----------
+    chain : Chain
+    forcing : SignForcing or HeavisideForcing
+    modes : (int, int)
+        The pair ``(i, j)``, 1-based.
+    ratio : (int, int)
+        Coprime ``(p, r)`` with ``r omega_j ~ p omega_i``; the slow phase is
+        ``psi = r theta_j - p theta_i``.
+    detuning : float, optional
+        ``Delta`` in ``dpsi/dt``; default the chain's ``r omega_j - p omega_i``.  Overriding
+        it explores the locking region at fixed modal data.
+    method : {"auto", "one_to_one", "general"}
+        ``"auto"``: the 1:1 reduction (closed form) for ``p = r = 1``, else the general
+        root-based average.  ``"general"`` also works for 1:1 (used to cross-check).
+
+    Notes
+    -----
+    The state is ``(A_1..A_n, psi)``; the other modes' phases are averaged as in
+    :class:`saf_core.slowflow.SlowFlow` (eqs. 2, 12).  The phase equation is singular when
+    a pair amplitude is zero (the phase of a mode at rest is undefined): :meth:`rhs`
+    raises ``ValueError`` there.  See the module docstring for the derivation.
+
+    Examples
+    --------
+    >>> import numpy as np, saf_core as saf
+    >>> ch = saf.Chain([1, 0.01], [1, 0.0115], beta=0.02)
+    >>> rf = saf.ResonantSlowFlow(ch, saf.SignForcing(0.02), modes=(1, 2), ratio=(1, 1))
+    >>> dA, dpsi = rf.rhs([1.0, 0.1], 0.3)
+    >>> dA.shape, bool(np.isfinite(dpsi))
+    ((2,), True)
+    """
+
+    def __init__(self, chain: Chain, forcing, modes=(1, 2), ratio=(1, 1), detuning=None,
+                 method: str = "auto"):
+        if not isinstance(chain, Chain):
+            raise ValueError("`chain` must be a saf_core.Chain")
+        if not isinstance(forcing, (SignForcing, HeavisideForcing)):
+            raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+        if method not in METHODS:
+            raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+        self.chain = chain
+        self.forcing = forcing
+        self.i, self.j = _check_modes(modes, chain.n)
+        self.p, self.r = _check_ratio(ratio)
+        if method == "one_to_one" and (self.p, self.r) != (1, 1):
+            raise ValueError("`method`='one_to_one' needs `ratio`=(1, 1)")
+        self.method = ("one_to_one" if (self.p, self.r) == (1, 1) else "general") \
+            if method == "auto" else method
+        omega = chain.omega
+        natural = self.r * omega[self.j] - self.p * omega[self.i]
+        self.detuning = natural if detuning is None else as_finite_scalar(detuning, "detuning")
+        self.decay = chain.decay_rates
+        self._tip = chain.tip
+        self._omega = omega
+        self._coupling = forcing.eps * self._tip / omega
+        self._heaviside = isinstance(forcing, HeavisideForcing)
+        self._others = [k for k in range(chain.n) if k not in (self.i, self.j)]
+
+    @property
+    def n(self) -> int:
+        return self.chain.n
+
+    @property
+    def modes(self) -> tuple:
+        return (self.i + 1, self.j + 1)
+
+    @property
+    def ratio(self) -> tuple:
+        return (self.p, self.r)
+
+    def with_detuning(self, detuning: float) -> "ResonantSlowFlow":
+        """The same flow with ``Delta`` replaced."""
+        return ResonantSlowFlow(self.chain, self.forcing, self.modes, self.ratio, detuning,
+                                self.method)
+
+    # -- averages -------------------------------------------------------------------
+    def averages(self, A, psi):
+        """``(G, C)``: ``G`` (n,) and the pair's ``C_i, C_j`` of the module docstring."""
+        A = np.asarray(A, dtype=float)
+        if self.method == "one_to_one":
+            return self._one_to_one(A, float(psi))
+        return self._general(A, float(psi))
+
+    def _one_to_one(self, A, psi):
+        i, j, others = self.i, self.j, self._others
+        G = np.zeros(self.n)
+        C = np.zeros(2)
+        if self._heaviside:
+            p = A * self._tip
+            b = p * self._omega
+            z = p[i] + p[j] * np.exp(1j * psi)
+            P, chi = abs(z), np.angle(z)
+            amps = np.abs(p[others])
+            h0, hs, h_other = self._heaviside_terms(P, amps)
+            h2 = h0 - 2 * hs
+            alpha = np.array([-chi, psi - chi])       # theta_k = u + alpha_k
+            pair_b = b[[i, j]]
+            for k in range(2):
+                d = alpha - alpha[k]
+                s = alpha + alpha[k]
+                ss = 0.5 * np.cos(d) * h0 - 0.5 * np.cos(s) * h2      # <H sin th_m sin th_k>
+                sc = 0.5 * np.sin(s) * h2 + 0.5 * np.sin(d) * h0      # <H sin th_m cos th_k>
+                G[[i, j][k]] = pair_b @ ss
+                C[k] = pair_b @ sc
+            G[others] = b[others] * h_other
+            return G, C
+        b = A * self._tip * self._omega
+        z = b[i] + b[j] * np.exp(1j * psi)
+        R, chi = abs(z), np.angle(z)
+        contrib = np.concatenate([[R], np.abs(b[others])])
+        if contrib.size == 1:
+            g = np.array([2 / np.pi if R > 0 else 0.0])
+        elif contrib.size == 2:
+            g = np.array(sign_average_two_modes(contrib[0], contrib[1]), dtype=float)
+        else:
+            g = sign_average(contrib)
+        G[i], G[j] = np.cos(chi) * g[0], np.cos(psi - chi) * g[0]
+        C[:] = np.sin(chi) * g[0], np.sin(chi - psi) * g[0]
+        G[others] = np.sign(b[others]) * g[1:]
+        return G, C
+
+    def _heaviside_terms(self, P, amps):
+        """``<H>``, ``<H sin^2 u>`` and ``<H sin^2 theta_l>`` with the pair as one mode of amplitude ``P``."""
+        x0 = float(self.forcing.x0)
+        contrib = np.concatenate([[P], amps])
+        if not np.any(contrib > 0):
+            rest = 0.5 if x0 == 0 else float(x0 > 0)
+            return rest, 0.5 * rest, np.full(amps.size, 0.5 * rest)
+        k = int(np.argmax(contrib))
+        rest = [m for m in range(contrib.size) if m != k]
+        wants = [(0, 0, 0), (0, 0, 2)] + [(m, 0, 2) for m in range(1, contrib.size)]
+        cols = []
+        for mode, cp, sp in wants:
+            if mode == k:
+                cols.append(pa.Column(0 if sp == 0 else 1))
+            elif sp == 0:
+                cols.append(pa.Column(0))
+            else:
+                cols.append(pa.Column(0, rest.index(mode), cp, sp))
+        values = pa.nested_expectation(contrib[rest], pa.HEAVISIDE, contrib[k], x0, cols)
+        return values[0], values[1], values[2:]
+
+    def _curve(self, A, psi, shift):
+        """Laurent coefficients of the switching function along the curve, in ``u``."""
+        i, j, p, r = self.i, self.j, self.p, self.r
+        K = max(p, r)
+        coef = np.zeros(2 * K + 1, dtype=complex)
+        coef[K] += shift
+        off = np.array([0.0, psi / r])
+        freq = (r, p)
+        for m, k in enumerate((i, j)):
+            e = np.exp(1j * off[m])
+            if self._heaviside:
+                amp = A[k] * self._tip[k]
+                coef[K + freq[m]] += amp * e / 2
+                coef[K - freq[m]] += amp * np.conj(e) / 2
+            else:
+                amp = A[k] * self._tip[k] * self._omega[k]
+                coef[K + freq[m]] += amp * e / 2j
+                coef[K - freq[m]] -= amp * np.conj(e) / 2j
+        return coef
+
+    def _general(self, A, psi):
+        i, j, p, r = self.i, self.j, self.p, self.r
+        others = [k for k in self._others if A[k] != 0]
+        m = len(others)
+        grid = 2 * np.pi * np.arange(OTHER_MODE_NODES) / OTHER_MODE_NODES
+        if m:
+            mesh = np.meshgrid(*([grid] * m), indexing="ij")
+            phases = np.stack([g.ravel() for g in mesh], axis=1)
+        else:
+            phases = np.zeros((1, 0))
+        weight = 1.0 / phases.shape[0]
+        base = float(self.forcing.x0) if self._heaviside else 0.0
+        if self._heaviside:
+            amp_o = A[others] * self._tip[others]
+            shifts = base + phases @ amp_o if m else np.array([base])
+            # frequencies of e^{i(a theta_i + b theta_j)}: needed (a, b) combinations
+            combos = [(0, 0), (2, 0), (0, 2), (1, 1), (1, -1)]
+            freqs = [a * r + bb * p for a, bb in combos]
+        else:
+            b_o = A[others] * self._tip[others] * self._omega[others]
+            shifts = np.sin(phases) @ b_o if m else np.array([0.0])
+            freqs = [r, p, 0]
+        sums = np.zeros(len(freqs), dtype=complex)
+        other_w = np.zeros(m)
+        for q, shift in enumerate(shifts):
+            edges, w, _ = _interval_weights(self._curve(A, psi, shift), self._heaviside)
+            W = _fourier_weights(edges, w, freqs)
+            sums += W
+            if m:
+                mean = W[0].real if self._heaviside else W[2].real
+                trig = np.sin(phases[q]) ** 2 if self._heaviside else np.sin(phases[q])
+                other_w += mean * trig
+        sums *= weight
+        other_w *= weight
+        G = np.zeros(self.n)
+        C = np.zeros(2)
+        if self._heaviside:
+            e_psi = np.exp(1j * psi / r)
+            W = dict(zip(combos, sums))
+            # M2[m,k] = <H e_m e_k>, M0[m,k] = <H e_m conj(e_k)>, e_i = e^{i r u}, e_j = e^{ipu} e^{i psi/r}
+            M2 = np.array([[W[(2, 0)], W[(1, 1)] * e_psi], [W[(1, 1)] * e_psi, W[(0, 2)] * e_psi**2]])
+            M0 = np.array([[W[(0, 0)], W[(1, -1)] * np.conj(e_psi)],     # <H e_m conj(e_k)>
+                           [np.conj(W[(1, -1)]) * e_psi, W[(0, 0)]]])
+            ss = -0.5 * M2.real + 0.5 * M0.real      # <H sin th_m sin th_k>
+            sc = 0.5 * M2.imag + 0.5 * M0.imag       # <H sin th_m cos th_k>, [m, k]
+            bpair = A[[i, j]] * self._tip[[i, j]] * self._omega[[i, j]]
+            G[i], G[j] = bpair @ ss[:, 0], bpair @ ss[:, 1]
+            C[:] = bpair @ sc[:, 0], bpair @ sc[:, 1]
+            G[others] = A[others] * self._tip[others] * self._omega[others] * other_w
+        else:
+            e_i = sums[0]
+            e_j = sums[1] * np.exp(1j * psi / r)
+            G[i], G[j] = e_i.imag, e_j.imag
+            C[:] = e_i.real, e_j.real
+            G[others] = other_w
+        return G, C
+
+    # -- right-hand side ------------------------------------------------------------
+    def rhs(self, A, psi):
+        """``(dA/dt (n,), dpsi/dt)`` at amplitudes ``A`` (n,) and slow phase ``psi``."""
+        A = as_amplitudes(A, self.n)
+        if A.ndim != 1:
+            raise ValueError(f"`A` must have shape ({self.n},), got {A.shape}")
+        psi = as_finite_scalar(psi, "psi")
+        if A[self.i] == 0 or A[self.j] == 0:
+            raise ValueError("`A`: the slow phase is undefined when an amplitude of the pair is zero")
+        G, C = self.averages(A, psi)
+        dA = -self.decay * A + self._coupling * G
+        dphi = self._coupling[[self.i, self.j]] * C / A[[self.i, self.j]]
+        dpsi = self.detuning + self.r * dphi[1] - self.p * dphi[0]
+        return dA, float(dpsi)
+
+    def _stacked(self, x):
+        dA, dpsi = self.rhs(x[:-1], x[-1])
+        return np.append(dA, dpsi)
+
+    def jacobian(self, A, psi, rel_step=1e-6):
+        """Jacobian of ``(dA, dpsi)`` with respect to ``(A_1..A_n, psi)``, shape (n+1, n+1),
+        by central differences of :meth:`rhs`."""
+        A = as_amplitudes(A, self.n)
+        x = np.append(A, as_finite_scalar(psi, "psi"))
+        h = np.full(x.size, rel_step * max(np.abs(A).max(), 1e-300))
+        h[-1] = rel_step
+        J = np.empty((x.size, x.size))
+        for k in range(x.size):
+            e = np.zeros(x.size)
+            e[k] = h[k]
+            J[:, k] = (self._stacked(x + e) - self._stacked(x - e)) / (2 * h[k])
+        return J
+
+    def integrate(self, A0, psi0, t_span, t_eval=None, rtol=1e-8, atol=None):
+        """Integrate ``(A, psi)`` from ``(A0, psi0)`` over ``t_span`` (``solve_ivp``, RK45)."""
+        A0 = as_amplitudes(A0, self.n, "A0")
+        if A0.ndim != 1:
+            raise ValueError(f"`A0` must have shape ({self.n},), got {A0.shape}")
+        psi0 = as_finite_scalar(psi0, "psi0")
+        t_span = tuple(float(t) for t in t_span)
+        if len(t_span) != 2 or not all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
+            raise ValueError("`t_span` must be (t0, t1) with finite t1 > t0")
+        scale = max(1.0, float(np.max(np.abs(A0))))
+        atol = np.append(np.full(self.n, 1e-11 * scale), 1e-9) if atol is None else atol
+        sol = integrate.solve_ivp(lambda t, y: self._stacked(y), t_span, np.append(A0, psi0),
+                                  t_eval=t_eval, rtol=rtol, atol=atol, method="RK45")
+        return ResonantTrajectory(t=sol.t, A=sol.y[:-1], psi=sol.y[-1],
+                                  success=bool(sol.success), message=sol.message)
+
+    def psi_average(self, A, nodes: int = 256):
+        """Mean of ``dA/dt`` over ``psi`` uniform on ``[0, 2 pi)`` (midpoint rule): the
+        independent-phase slow flow of eqs. 2/12 when the phases are not locked."""
+        psis = 2 * np.pi * (np.arange(nodes) + 0.5) / nodes
+        return np.mean([self.rhs(A, s)[0] for s in psis], axis=0)
+
+    # -- locked states ----------------------------------------------------------------
+    def amplitude_scale(self) -> np.ndarray:
+        """Reference amplitude per mode: its single-mode cycle, else the forcing's scale."""
+        a = axial_amplitudes(self.chain, self.forcing)
+        if self._heaviside:
+            fallback = 2 * abs(self.forcing.x0) / self._tip
+        else:
+            fallback = 4 * self.forcing.eps * self._tip / (self.chain.beta * np.pi * self._omega**3)
+        return np.where(np.isfinite(a), a, fallback)
+
+    def locked_points(self, n_psi: int = 8, tol: float = 1e-10) -> ResultList:
+        """Phase-locked critical points (both pair amplitudes non-zero, other modes at rest).
+
+        Multi-start ``scipy.optimize.root`` on the pair's ``(A_i, A_j, psi)`` from a grid of
+        amplitude fractions of :meth:`amplitude_scale` and ``n_psi`` phases; stability from
+        the eigenvalues of :meth:`jacobian` (all ``n + 1`` directions).
+
+        Returns
+        -------
+        ResultList of LockedState, sorted by dominant mode then partner share.
+        """
+        i, j = self.i, self.j
+        scale = self.amplitude_scale()
+        sc = scale[[i, j]]
+        rate = max(self.decay[i], self.decay[j])
+
+        def pair_rhs(x):
+            A = np.zeros(self.n)
+            A[[i, j]] = x[:2] * sc
+            if A[i] == 0 or A[j] == 0:
+                return np.full(3, 1e3)
+            dA, dpsi = self.rhs(A, x[2])
+            return np.array([dA[i] / (self.decay[i] * sc[0]), dA[j] / (self.decay[j] * sc[1]),
+                             dpsi / rate])
+
+        fractions = (0.03, 0.2, 0.6, 1.0)
+        starts = [(a, b, s) for a in fractions for b in fractions if max(a, b) == 1.0 or a == b
+                  for s in 2 * np.pi * np.arange(n_psi) / n_psi]
+        found = []
+        for a, b, s in starts:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                try:
+                    sol = optimize.root(pair_rhs, [a, b, s], method="hybr", options={"xtol": 1e-12})
+                except ValueError:
+                    continue
+            x = sol.x.copy()
+            if not np.all(np.isfinite(x)) or np.max(np.abs(pair_rhs(x))) > tol:
+                continue
+            if np.any(np.abs(x[:2]) < 1e-7) or np.any(np.abs(x[:2]) > 20):
+                continue
+            # fold signs into the phases: -A_i is theta_i + pi, -A_j is theta_j + pi
+            if x[0] < 0:
+                x[0], x[2] = -x[0], x[2] - self.p * np.pi
+            if x[1] < 0:
+                x[1], x[2] = -x[1], x[2] + self.r * np.pi
+            x[2] = float(np.mod(x[2], 2 * np.pi))
+            if any(np.allclose(x[:2], y[:2], rtol=1e-6, atol=1e-9)
+                   and abs(np.angle(np.exp(1j * (x[2] - y[2])))) < 1e-6 for y in found):
+                continue
+            found.append(x)
+        states = [self._make_state(x[:2] * sc, x[2]) for x in found]
+        return ResultList(sorted(states, key=lambda s: (s.dominant, s.partner_share)))
+
+    def _make_state(self, pair_amplitudes, psi) -> LockedState:
+        A = np.zeros(self.n)
+        A[[self.i, self.j]] = pair_amplitudes
+        eig = np.linalg.eigvals(self.jacobian(A, psi))
+        eig = eig[np.argsort(np.real(eig))]
+        re = np.real(eig)
+        stable = bool(np.all(re < 0))
+        kind = "node" if stable else ("source" if np.all(re > 0) else "saddle")
+        big, small = (self.i, self.j) if A[self.i] >= A[self.j] else (self.j, self.i)
+        return LockedState(amplitudes=A, psi=float(psi), eigenvalues=eig, stable=stable, kind=kind,
+                           dominant=big + 1, partner=small + 1,
+                           partner_share=float(A[small] / A[big]), modes=self.modes,
+                           ratio=self.ratio)
