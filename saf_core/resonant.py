@@ -90,7 +90,11 @@ from .forcing import HeavisideForcing, SignForcing
 from .slowflow import sign_average, sign_average_two_modes
 
 METHODS = ("auto", "one_to_one", "general")
-#: Trapezoid nodes per phase of an active mode outside the pair (general p:r path).
+#: Cap on right-hand-side evaluations per start of the locked-state search (a start
+#: that has not converged by then is rarely near a root).
+MAX_EVALUATIONS = 120
+#: Trapezoid nodes per phase when two or more modes outside the pair are active
+#: (general p:r path; one active outside mode gets a kink-split Gauss rule instead).
 OTHER_MODE_NODES = 48
 #: A unit-circle root of the switching polynomial is accepted within this distance
 #: of |z| = 1 (spurious extra cuts are harmless: interval signs come from midpoints).
@@ -378,6 +382,10 @@ class ResonantSlowFlow:
         if not np.any(contrib > 0):
             rest = 0.5 if x0 == 0 else float(x0 > 0)
             return rest, 0.5 * rest, np.full(amps.size, 0.5 * rest)
+        if not np.any(amps > 0):  # the pair alone: the closed forms of eq. 18
+            z = float(np.clip(x0 / P, -1.0, 1.0))
+            h0 = np.arccos(-z) / np.pi
+            return h0, (np.arccos(-z) + z * np.sqrt(1 - z * z)) / (2 * np.pi), np.full(amps.size, 0.5 * h0)
         k = int(np.argmax(contrib))
         rest = [m for m in range(contrib.size) if m != k]
         wants = [(0, 0, 0), (0, 0, 2)] + [(m, 0, 2) for m in range(1, contrib.size)]
@@ -412,21 +420,58 @@ class ResonantSlowFlow:
                 coef[K - freq[m]] -= amp * np.conj(e) / 2j
         return coef
 
+    def _outside_rule(self, A, psi, others):
+        """Nodes (Q, m) and weights (Q,) over the phases of the active modes outside the pair.
+
+        One such mode: Gauss-Legendre pieces (clustered as in :mod:`saf_core._phase_average`)
+        split where its contribution meets a critical value of the pair's switching function,
+        the kinks of the inner average.  Several: the periodic trapezoid rule on a tensor grid.
+        """
+        m = len(others)
+        if m == 0:
+            return np.zeros((1, 0)), np.ones(1)
+        if m > 1:
+            grid = 2 * np.pi * np.arange(OTHER_MODE_NODES) / OTHER_MODE_NODES
+            mesh = np.meshgrid(*([grid] * m), indexing="ij")
+            phases = np.stack([g.ravel() for g in mesh], axis=1)
+            return phases, np.full(phases.shape[0], 1.0 / phases.shape[0])
+        k = others[0]
+        coef = self._curve(A, psi, 0.0)
+        K = (coef.size - 1) // 2
+        slope = 1j * np.arange(-K, K + 1) * coef
+        base = float(self.forcing.x0) if self._heaviside else 0.0
+        cuts = [0.0, 2 * np.pi]
+        if np.any(np.abs(slope) > 0):
+            roots = np.roots(slope[::-1][np.flatnonzero(np.abs(slope[::-1]) > 1e-300)[0]:])
+            crit = np.mod(np.angle(roots[np.abs(np.abs(roots) - 1) < ROOT_CIRCLE_TOL]), 2 * np.pi)
+            values, _ = _laurent_eval(coef, crit)
+            if self._heaviside:
+                amp = A[k] * self._tip[k]
+                rel = np.clip(-(base + values) / amp, -1, 1)
+                angles = np.arccos(rel)
+                cuts += list(angles) + list(2 * np.pi - angles)
+            else:
+                amp = A[k] * self._tip[k] * self._omega[k]
+                rel = np.clip(-values / amp, -1, 1)
+                angles = np.arcsin(rel)
+                cuts += list(np.mod(angles, 2 * np.pi)) + list(np.pi - angles)
+        edges = np.unique(np.clip(cuts, 0, 2 * np.pi))
+        edges = edges[np.r_[True, np.diff(edges) > 1e-13]]
+        t, dt = pa._piece_rule(pa.NODES_PER_PIECE)
+        lo, width = edges[:-1], np.diff(edges)
+        phases = (lo[:, None] + width[:, None] * t).ravel()
+        weights = (width[:, None] * dt).ravel() / (2 * np.pi)
+        return phases[:, None], weights
+
     def _general(self, A, psi):
         i, j, p, r = self.i, self.j, self.p, self.r
         others = [k for k in self._others if A[k] != 0]
         m = len(others)
-        grid = 2 * np.pi * np.arange(OTHER_MODE_NODES) / OTHER_MODE_NODES
-        if m:
-            mesh = np.meshgrid(*([grid] * m), indexing="ij")
-            phases = np.stack([g.ravel() for g in mesh], axis=1)
-        else:
-            phases = np.zeros((1, 0))
-        weight = 1.0 / phases.shape[0]
+        phases, weights = self._outside_rule(A, psi, others)
         base = float(self.forcing.x0) if self._heaviside else 0.0
         if self._heaviside:
             amp_o = A[others] * self._tip[others]
-            shifts = base + phases @ amp_o if m else np.array([base])
+            shifts = base + np.cos(phases) @ amp_o if m else np.array([base])
             # frequencies of e^{i(a theta_i + b theta_j)}: needed (a, b) combinations
             combos = [(0, 0), (2, 0), (0, 2), (1, 1), (1, -1)]
             freqs = [a * r + bb * p for a, bb in combos]
@@ -438,14 +483,12 @@ class ResonantSlowFlow:
         other_w = np.zeros(m)
         for q, shift in enumerate(shifts):
             edges, w, _ = _interval_weights(self._curve(A, psi, shift), self._heaviside)
-            W = _fourier_weights(edges, w, freqs)
+            W = _fourier_weights(edges, w, freqs) * weights[q]
             sums += W
             if m:
                 mean = W[0].real if self._heaviside else W[2].real
                 trig = np.sin(phases[q]) ** 2 if self._heaviside else np.sin(phases[q])
                 other_w += mean * trig
-        sums *= weight
-        other_w *= weight
         G = np.zeros(self.n)
         C = np.zeros(2)
         if self._heaviside:
@@ -567,7 +610,8 @@ class ResonantSlowFlow:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 try:
-                    sol = optimize.root(pair_rhs, [a, b, s], method="hybr", options={"xtol": 1e-12})
+                    sol = optimize.root(pair_rhs, [a, b, s], method="hybr",
+                                        options={"xtol": 1e-12, "maxfev": MAX_EVALUATIONS})
                 except ValueError:
                     continue
             x = sol.x.copy()
@@ -601,3 +645,46 @@ class ResonantSlowFlow:
                            dominant=big + 1, partner=small + 1,
                            partner_share=float(A[small] / A[big]), modes=self.modes,
                            ratio=self.ratio)
+
+
+def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
+    """The 2-DOF chain ``masses=[1, mu]``, ``stiffnesses=[1, mu*kappa]`` with the given
+    ``omega_2/omega_1`` and ``q`` (of eqs. 5-7), solved for ``(mu, kappa)`` by Newton's method.
+
+    A small tip mass with ``kappa ~ 1`` puts the two frequencies close together: this is
+    the family in which near-1:1 locking is studied.
+
+    Examples
+    --------
+    >>> ch = two_dof_chain(1.05, 1.5, beta=0.02)
+    >>> round(float(ch.omega[1] / ch.omega[0]), 12), round(float(ch.q[0]), 12)
+    (1.05, 1.5)
+    """
+    ratio = as_finite_scalar(frequency_ratio, "frequency_ratio")
+    q = as_finite_scalar(q, "q")
+    beta = as_finite_scalar(beta, "beta")
+    if ratio <= 1:
+        raise ValueError(f"`frequency_ratio` must exceed 1, got {frequency_ratio!r}")
+    if q <= 0:
+        raise ValueError(f"`q` must be positive, got {q!r}")
+
+    def build(x):
+        return Chain([1.0, math.exp(x[0])], [1.0, math.exp(x[0] + x[1])], beta=beta)
+
+    def residual(x):
+        ch = build(x)
+        return [math.log(ch.omega[1] / ch.omega[0] / ratio), math.log(ch.q[0] / q)]
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", AveragingValidityWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for start in ([-6, 0], [-4, 0], [-2, 0], [0, 1], [1, 2], [-1, 1]):
+            try:
+                sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-14})
+            except (ValueError, OverflowError):
+                continue
+            if sol.success and np.max(np.abs(residual(sol.x))) < 1e-12:
+                break
+        else:
+            raise ValueError(f"no chain of the family has `frequency_ratio`={ratio} and `q`={q}")
+    return build(sol.x)
