@@ -1,0 +1,98 @@
+"""Phase-locked states of the resonant slow flow against the exact simulator.
+
+Every run starts on a locked state ``(A, psi)`` of :class:`ResonantSlowFlow` (modal phases
+``theta_i = 0``, ``theta_j = psi/r``) and the modal amplitudes are averaged over the last
+10 % of the run.  The independent-phase theory (eqs. 2, 12) puts the partner at zero.
+"""
+import numpy as np
+import pytest
+
+import saf_core as saf
+from saf_core.resonant import ResonantSlowFlow, two_dof_chain
+
+BETA, EPS = 0.02, 0.02
+SIGN = saf.SignForcing(EPS)
+
+
+def simulate_from(ch, forcing, state, decay_times, amplitude_factors=(1.0, 1.0)):
+    """Mean modal amplitudes over the last 10 % of a run started on ``state``."""
+    i, j = (m - 1 for m in state.modes)
+    p, r = state.ratio
+    A = state.amplitudes * np.array(amplitude_factors)
+    theta = np.zeros(ch.n)
+    theta[j] = state.psi / r
+    x, v = ch.from_modal(A * np.cos(theta), -ch.omega * A * np.sin(theta))
+    T = decay_times / ch.decay_rates[0]
+    res = saf.simulate(ch, forcing, x, v, (0.0, T), t_eval=np.linspace(0.9 * T, T, 2000))
+    assert res.success
+    return saf.modal_amplitudes(res, ch).mean(axis=1)
+
+
+def heaviside_for(ch, q_tilde=1.4, x0_factor=0.003):
+    eps = q_tilde * ch.beta * ch.omega[0] ** 2 / ch.tip[0] ** 2
+    return saf.HeavisideForcing(eps, x0_factor * ch.tip[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio, q", [(1.02, 1.5), (1.05, 1.0), (1.05, 1.5), (1.1, 1.0), (1.2, 1.5)])
+def test_sign_one_to_one_stable_locked_states_are_reached(ratio, q):
+    ch = two_dof_chain(ratio, q, BETA)
+    states = [s for s in ResonantSlowFlow(ch, SIGN, (1, 2), (1, 1)).locked_points() if s.stable]
+    assert states
+    for s in states:
+        end = simulate_from(ch, SIGN, s, 30, amplitude_factors=(1.01, 0.98))
+        np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
+        assert end[s.partner - 1] > 0.05 * end[s.dominant - 1]  # a partner the paper sets to 0
+
+
+def _mode1_locked(q):
+    ch = two_dof_chain(1.05, q, BETA)
+    rf = ResonantSlowFlow(ch, SIGN, (1, 2), (1, 1))
+    states = rf.locked_points()
+    weakest = min((s for s in states if s.dominant == 1), key=lambda s: s.partner_share)
+    mode2 = [s for s in states if s.dominant == 2 and s.stable]
+    return ch, weakest, mode2
+
+
+@pytest.mark.slow
+def test_shifted_stability_boundary_of_mode_one_near_one_to_one():
+    from scipy import optimize
+
+    growth = lambda q: float(np.max(np.real(_mode1_locked(q)[1].eigenvalues)))  # noqa: E731
+    q_c = optimize.brentq(growth, 1.7, 1.97, xtol=1e-3)
+    # several per cent below the paper's q = 2, where eqs. 6-7 still call mode 1 stable
+    assert 1.8 < q_c < 1.95
+    ch_above, locked_above, mode2_above = _mode1_locked(q_c + 0.05)
+    assert saf.stability_code(ch_above, SIGN) == "SS"
+    assert not locked_above.stable and len(mode2_above) == 1
+    # below: a run started on the locked mode-1 state stays there
+    ch_below, locked_below, _ = _mode1_locked(q_c - 0.07)
+    assert locked_below.stable
+    end = simulate_from(ch_below, SIGN, locked_below, 60, amplitude_factors=(1.0, 1.02))
+    np.testing.assert_allclose(end, locked_below.amplitudes, rtol=0.025)
+    # above: the same start ends on the locked mode-2 state
+    end = simulate_from(ch_above, SIGN, locked_above, 150, amplitude_factors=(1.0, 1.02))
+    np.testing.assert_allclose(end, mode2_above[0].amplitudes, rtol=0.02)
+
+
+@pytest.mark.slow
+def test_sign_three_to_one_partner_is_driven_by_the_third_harmonic():
+    ch = two_dof_chain(3.05, 1.0, BETA)
+    rf = ResonantSlowFlow(ch, SIGN, (1, 2), (3, 1))
+    (s,) = [s for s in rf.locked_points() if s.stable]
+    assert s.dominant == 1
+    end = simulate_from(ch, SIGN, s, 30)
+    np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio, pr", [(1.05, (1, 1)), (2.05, (2, 1))])
+def test_heaviside_locked_states_are_reached(ratio, pr):
+    ch = two_dof_chain(ratio, 1.0, BETA)
+    f = heaviside_for(ch)
+    states = [s for s in ResonantSlowFlow(ch, f, (1, 2), pr).locked_points() if s.stable]
+    assert states
+    for s in states:
+        end = simulate_from(ch, f, s, 30)
+        np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
+        assert end[s.partner - 1] > 0.05 * end[s.dominant - 1]
