@@ -52,6 +52,11 @@ __all__ += ["DesignError", "design_for_q", "design_for_q_tilde"]
 from . import plotting
 
 __all__ += ["plotting"]
+from .resonant import (LockedState, NearResonance, ResonantSlowFlow, ResonantTrajectory,
+                       near_resonances, resonant_stability_code, two_dof_chain)
+
+__all__ += ["LockedState", "NearResonance", "ResonantSlowFlow", "ResonantTrajectory",
+            "near_resonances", "resonant_stability_code", "two_dof_chain"]
 from .simulate import SimulationResult, modal_amplitudes, simulate
 from .basins import (BasinResult, BasinSettings, InitialConditions, LimitCycleLabeller,
                      basin_fractions, label_attractor, sample_initial_conditions)

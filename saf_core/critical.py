@@ -278,7 +278,7 @@ def axial_stability(chain: Chain, forcing) -> np.ndarray:
     return np.array([c == "S" for c in stability_code(chain, forcing)])
 
 
-def stability_code(chain: Chain, forcing) -> str:
+def stability_code(chain: Chain, forcing, check_resonances: bool = True) -> str:
     """One letter per mode, ``S`` if its single-mode limit cycle exists and is stable, else ``U``.
 
     Examples
@@ -287,8 +287,22 @@ def stability_code(chain: Chain, forcing) -> str:
     >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
     >>> saf.stability_code(ch, saf.SignForcing(0.02))
     'SS'
+
+    Notes
+    -----
+    The letters assume independent modal phases.  When a mode pair lies within
+    ``saf_core.resonant.LOCKING_SCAN`` decay rates of a low-order frequency ratio, the
+    resonant slow flow of that pair is solved as well, and an
+    :class:`AveragingValidityWarning` names the corrected code if it differs (see
+    :func:`saf_core.resonant_stability_code`); ``check_resonances=False`` skips this.
     """
-    return code_from_eigenvalues(axial_eigenvalues(chain, forcing))
+    code = code_from_eigenvalues(axial_eigenvalues(chain, forcing))
+    if check_resonances:
+        # resonant.py builds on this module; importing it at call time avoids the cycle
+        from .resonant import warn_if_resonant
+
+        warn_if_resonant(chain, forcing, code)
+    return code
 
 
 def trivial_point(chain: Chain, forcing) -> CriticalPoint:

@@ -80,12 +80,13 @@ import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numba import njit
 from scipy import integrate, optimize
 
 from . import _phase_average as pa
 from ._validation import as_amplitudes, as_finite_scalar
 from .chain import AveragingValidityWarning, Chain
-from .critical import axial_amplitudes, code_from_growth, heaviside_axial_growth, sign_axial_growth
+from .critical import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
 from .forcing import HeavisideForcing, SignForcing
 from .slowflow import sign_average, sign_average_two_modes
 
@@ -99,10 +100,13 @@ OTHER_MODE_NODES = 48
 #: A unit-circle root of the switching polynomial is accepted within this distance
 #: of |z| = 1 (spurious extra cuts are harmless: interval signs come from midpoints).
 ROOT_CIRCLE_TOL = 1e-6
-#: Detunings are scanned up to this many times the pair's largest decay rate when
-#: looking for the locking width; beyond it no locking effect was found (measured in
-#: tests/test_resonant.py, the widths found there are below 10).
-LOCKING_SCAN = 40.0
+#: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
+#: examined, and locking widths are searched below it.  Widths measured with
+#: :func:`near_resonances` on the 2-DOF family of :func:`two_dof_chain` (beta = eps =
+#: 0.02): sign 1:1 -- 0 for q <= 1.5, 5.0 at q = 1.9, 8.6 at q = 1.97 (the width grows
+#: without bound as q -> 2, where the paper's own margin vanishes); sign 2:1 -- 0.46 at
+#: q = 1.9; sign 3:1 -- 0 for q in 0.52..1.9.
+LOCKING_SCAN = 20.0
 
 
 def _check_ratio(ratio):
@@ -214,39 +218,73 @@ def _laurent_eval(coef, u):
     return np.real(e @ coef), np.real(e @ (1j * k * coef))
 
 
-def _interval_weights(coef, heaviside):
-    """Cut points of ``T(u) = sum coef e^{iku}`` on ``[0, 2 pi]`` and the weight of each interval
-    (``sign(T)`` for sign forcing, ``H(T)`` for Heaviside)."""
+@njit(cache=True)
+def _curve_fourier(coef, heaviside, freqs, tol):
+    """``W(k) = (1/2pi) int w(u) e^{iku} du`` for the interval weights ``w`` of the switching
+    function ``T(u) = sum_k coef[k+K] e^{iku}``: ``sign(T)`` (sign forcing) or ``H(T)``.
+
+    The cuts are the unit-circle roots of ``z^K T(z)`` (companion-matrix eigenvalues,
+    polished by Newton steps on ``T``); each interval's weight comes from ``T`` at its
+    midpoint, so a spurious extra cut only splits an interval.
+    """
     K = (coef.size - 1) // 2
-    poly = coef[::-1]  # z^K T(z), highest power first
-    nz = np.flatnonzero(np.abs(poly) > 1e-300)
-    cuts = np.empty(0)
-    if nz.size and nz[-1] > nz[0]:
-        roots = np.roots(poly[nz[0]:])
-        on_circle = roots[np.abs(np.abs(roots) - 1) < ROOT_CIRCLE_TOL]
-        if on_circle.size:
-            cuts = np.mod(np.angle(on_circle), 2 * np.pi)
-            for _ in range(2):  # Newton polish on the real function
-                value, slope = _laurent_eval(coef, cuts)
-                step = np.where(np.abs(slope) > 1e-12 * np.max(np.abs(coef)), value / np.where(
-                    slope == 0, 1.0, slope), 0.0)
-                cuts = np.mod(cuts - np.clip(step, -1e-3, 1e-3), 2 * np.pi)
-    edges = np.unique(np.concatenate([[0.0, 2 * np.pi], cuts]))
-    mid = 0.5 * (edges[:-1] + edges[1:])
-    value, _ = _laurent_eval(coef, mid)
-    w = (value > 0).astype(float) if heaviside else np.sign(value)
-    return edges, w, K
-
-
-def _fourier_weights(edges, w, freqs):
-    """``W(k) = (1/2pi) int w(u) e^{iku} du`` for each integer ``k`` in ``freqs``."""
-    out = np.empty(len(freqs), dtype=complex)
-    a, b = edges[:-1], edges[1:]
-    for n, k in enumerate(freqs):
-        if k == 0:
-            out[n] = np.sum(w * (b - a))
-        else:
-            out[n] = np.sum(w * (np.exp(1j * k * b) - np.exp(1j * k * a))) / (1j * k)
+    hi = coef.size - 1
+    while hi > 0 and abs(coef[hi]) == 0.0:
+        hi -= 1
+    lo = 0
+    while lo < hi and abs(coef[lo]) == 0.0:
+        lo += 1
+    deg = hi - lo
+    cuts = np.empty(deg + 2)
+    count = 0
+    if deg > 0:
+        companion = np.zeros((deg, deg), dtype=np.complex128)
+        for m in range(deg):
+            companion[0, m] = -coef[hi - 1 - m] / coef[hi]
+        for m in range(1, deg):
+            companion[m, m - 1] = 1.0
+        roots = np.linalg.eigvals(companion)
+        scale = 0.0
+        for m in range(coef.size):
+            scale = max(scale, abs(coef[m]))
+        for z in roots:
+            if abs(abs(z) - 1.0) >= tol:
+                continue
+            u = np.angle(z) % (2 * np.pi)
+            for _ in range(2):
+                value = 0.0
+                slope = 0.0
+                for m in range(coef.size):
+                    e = coef[m] * np.exp(1j * (m - K) * u)
+                    value += e.real
+                    slope += (1j * (m - K) * e).real
+                if abs(slope) > 1e-12 * scale:
+                    u -= min(max(value / slope, -1e-3), 1e-3)
+            cuts[count] = u % (2 * np.pi)
+            count += 1
+    edges = np.empty(count + 2)
+    edges[0] = 0.0
+    edges[1:count + 1] = np.sort(cuts[:count])
+    edges[count + 1] = 2 * np.pi
+    out = np.zeros(freqs.size, dtype=np.complex128)
+    for piece in range(count + 1):
+        a = edges[piece]
+        b = edges[piece + 1]
+        if b - a <= 0.0:
+            continue
+        mid = 0.5 * (a + b)
+        value = 0.0
+        for m in range(coef.size):
+            value += (coef[m] * np.exp(1j * (m - K) * mid)).real
+        w = (1.0 if value > 0 else 0.0) if heaviside else (1.0 if value > 0 else (-1.0 if value < 0 else 0.0))
+        if w == 0.0:
+            continue
+        for n in range(freqs.size):
+            k = freqs[n]
+            if k == 0:
+                out[n] += w * (b - a)
+            else:
+                out[n] += w * (np.exp(1j * k * b) - np.exp(1j * k * a)) / (1j * k)
     return out / (2 * np.pi)
 
 
@@ -474,16 +512,16 @@ class ResonantSlowFlow:
             shifts = base + np.cos(phases) @ amp_o if m else np.array([base])
             # frequencies of e^{i(a theta_i + b theta_j)}: needed (a, b) combinations
             combos = [(0, 0), (2, 0), (0, 2), (1, 1), (1, -1)]
-            freqs = [a * r + bb * p for a, bb in combos]
+            freqs = np.array([a * r + bb * p for a, bb in combos], dtype=np.int64)
         else:
             b_o = A[others] * self._tip[others] * self._omega[others]
             shifts = np.sin(phases) @ b_o if m else np.array([0.0])
-            freqs = [r, p, 0]
+            freqs = np.array([r, p, 0], dtype=np.int64)
         sums = np.zeros(len(freqs), dtype=complex)
         other_w = np.zeros(m)
         for q, shift in enumerate(shifts):
-            edges, w, _ = _interval_weights(self._curve(A, psi, shift), self._heaviside)
-            W = _fourier_weights(edges, w, freqs) * weights[q]
+            W = _curve_fourier(self._curve(A, psi, shift), self._heaviside, freqs,
+                               ROOT_CIRCLE_TOL) * weights[q]
             sums += W
             if m:
                 mean = W[0].real if self._heaviside else W[2].real
@@ -656,7 +694,8 @@ def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
 
     Examples
     --------
-    >>> ch = two_dof_chain(1.05, 1.5, beta=0.02)
+    >>> import saf_core as saf
+    >>> ch = saf.two_dof_chain(1.05, 1.5, beta=0.02)
     >>> round(float(ch.omega[1] / ch.omega[0]), 12), round(float(ch.q[0]), 12)
     (1.05, 1.5)
     """
@@ -688,3 +727,211 @@ def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
         else:
             raise ValueError(f"no chain of the family has `frequency_ratio`={ratio} and `q`={q}")
     return build(sol.x)
+
+
+# ---------------------------------------------------------------------------------
+# screening a chain for near resonances
+# ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class NearResonance:
+    """A mode pair close to a low-order frequency ratio, as found by :func:`near_resonances`.
+
+    Attributes
+    ----------
+    modes : (int, int)
+        1-based pair ``(i, j)``, ``omega_j > omega_i``.
+    ratio : (int, int)
+        ``(p, r)``: ``omega_j/omega_i ~ p/r``.
+    frequency_ratio : float
+    detuning : float
+        ``r omega_j - p omega_i``.
+    detuning_in_decay_rates : float
+        ``|detuning| / max(d_i, d_j)``.
+    locking_width : float
+        Largest ``|detuning|`` (same units) at which the resonant flow's stability answer
+        for the pair differs from the independent-phase one, 0 when it never does within
+        ``LOCKING_SCAN`` decay rates; NaN when not computed (``widths=False``).
+    independent, resonant : str
+        Stability letters (``S``/``U``) of modes ``i`` and ``j``: independent phases (eqs.
+        6-7, 13-14) and resonant flow at the chain's own detuning.
+    prediction_holds : bool
+        ``independent == resonant``.
+    """
+
+    modes: tuple
+    ratio: tuple
+    frequency_ratio: float
+    detuning: float
+    detuning_in_decay_rates: float
+    locking_width: float
+    independent: str
+    resonant: str
+    prediction_holds: bool
+
+    def as_row(self) -> dict:
+        return {"modes": self.modes, "ratio": f"{self.ratio[0]}:{self.ratio[1]}",
+                "frequency_ratio": self.frequency_ratio, "detuning": self.detuning,
+                "detuning/decay": self.detuning_in_decay_rates, "locking_width": self.locking_width,
+                "independent": self.independent, "resonant": self.resonant,
+                "prediction_holds": self.prediction_holds}
+
+
+def independent_code(chain: Chain, forcing) -> str:
+    """The paper's stability letters per mode (eqs. 6-7, 13-14), without the resonance check."""
+    return code_from_eigenvalues(axial_eigenvalues(chain, forcing))
+
+
+def nearest_ratio(frequency_ratio: float, max_order: int) -> tuple:
+    """The coprime ``(p, r)``, ``r <= p <= max_order``, closest to ``frequency_ratio`` in log."""
+    best = None
+    for p in range(1, max_order + 1):
+        for r in range(1, p + 1):
+            if math.gcd(p, r) != 1:
+                continue
+            gap = abs(math.log(frequency_ratio * r / p))
+            if best is None or gap < best[0]:
+                best = (gap, (p, r))
+    return best[1]
+
+
+def pair_letters(flow: ResonantSlowFlow, fallback: str) -> str:
+    """``S``/``U`` for the pair's two modes from the flow's locked states.
+
+    A mode is ``S`` when a stable locked state dominated by it exists, ``U`` when locked
+    states dominated by it exist but none is stable; with none at all (its partner is not
+    driven at this ratio, e.g. mode ``j`` at 3:1) the independent-phase letter ``fallback``
+    (two letters, modes ``i, j``) stands.
+    """
+    states = flow.locked_points()
+    letters = []
+    for mode, old in zip(flow.modes, fallback):
+        mine = [s for s in states if s.dominant == mode]
+        letters.append(old if not mine else ("S" if any(s.stable for s in mine) else "U"))
+    return "".join(letters)
+
+
+def _candidate_pairs(chain: Chain, max_order: int):
+    omega, d = chain.omega, chain.decay_rates
+    for i in range(chain.n):
+        for j in range(i + 1, chain.n):
+            p, r = nearest_ratio(omega[j] / omega[i], max_order)
+            delta = r * omega[j] - p * omega[i]
+            yield i, j, (p, r), delta, abs(delta) / max(d[i], d[j])
+
+
+def _locking_width(flow: ResonantSlowFlow, fallback: str, independent: str, rate: float,
+                   steps: int = 12, refine: int = 5) -> float:
+    """Largest ``|Delta|`` with an answer different from ``independent`` (geometric scan
+    down from ``LOCKING_SCAN * rate``, then bisection in log)."""
+    sign = 1.0 if flow.detuning >= 0 else -1.0
+    grid = LOCKING_SCAN * rate * np.geomspace(1.0, 1e-2, steps)
+
+    def differs(width):
+        return pair_letters(flow.with_detuning(sign * width), fallback) != independent
+
+    previous = None
+    for w in grid:
+        if differs(w):
+            if previous is None:
+                return float(w)
+            lo, hi = w, previous  # differs at lo, agrees at hi
+            for _ in range(refine):
+                mid = math.sqrt(lo * hi)
+                lo, hi = (mid, hi) if differs(mid) else (lo, mid)
+            return float(math.sqrt(lo * hi))
+        previous = w
+    return 0.0
+
+
+def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool = True,
+                    scan: float | None = None) -> ResultList:
+    """Mode pairs near a low-order frequency ratio and what the resonant flow says there.
+
+    Every pair ``i < j`` is matched to its nearest coprime ratio ``p/r`` with
+    ``r <= p <= max_order``; pairs closer than ``scan`` decay rates (default
+    ``LOCKING_SCAN``) of it are reported, with the stability of the pair's modes by the
+    independent-phase criterion and by :class:`ResonantSlowFlow` at the chain's detuning.
+
+    Parameters
+    ----------
+    chain, forcing
+    max_order : int
+        Largest ``p`` considered.
+    widths : bool
+        Also compute each pair's locking width (a scan of the detuning: ~20 locked-state
+        searches per pair).
+    scan : float, optional
+        Reporting range in decay rates ``max(d_i, d_j)``.
+
+    Returns
+    -------
+    ResultList of NearResonance
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.two_dof_chain(1.05, 1.95, beta=0.02)
+    >>> [(r.ratio, r.independent, r.resonant) for r in saf.near_resonances(ch, saf.SignForcing(0.02), widths=False)]
+    [((1, 1), 'SS', 'US')]
+    """
+    if not isinstance(chain, Chain):
+        raise ValueError("`chain` must be a saf_core.Chain")
+    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
+        raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+    if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)) or max_order < 1:
+        raise ValueError(f"`max_order` must be a positive integer, got {max_order!r}")
+    scan = LOCKING_SCAN if scan is None else as_finite_scalar(scan, "scan")
+    code = independent_code(chain, forcing)
+    rows = []
+    for i, j, ratio, delta, in_rates in _candidate_pairs(chain, int(max_order)):
+        if in_rates >= scan:
+            continue
+        flow = ResonantSlowFlow(chain, forcing, (i + 1, j + 1), ratio)
+        fallback = code[i] + code[j]
+        resonant = pair_letters(flow, fallback)
+        rate = max(chain.decay_rates[i], chain.decay_rates[j])
+        width = _locking_width(flow, fallback, fallback, rate) / rate if widths else math.nan
+        rows.append(NearResonance(modes=(i + 1, j + 1), ratio=ratio,
+                                  frequency_ratio=float(chain.omega[j] / chain.omega[i]),
+                                  detuning=float(delta), detuning_in_decay_rates=float(in_rates),
+                                  locking_width=float(width), independent=fallback,
+                                  resonant=resonant, prediction_holds=resonant == fallback))
+    return ResultList(rows)
+
+
+def resonant_stability_code(chain: Chain, forcing, max_order: int = 3) -> str:
+    """Stability letter per mode with every near resonance accounted for.
+
+    Modes outside near-resonant pairs keep the paper's letter; a mode in one or more
+    pairs of :func:`near_resonances` is ``S`` only if every such pair's resonant flow calls
+    it stable (the locked state's Jacobian includes the growth of all other modes).
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.two_dof_chain(1.05, 1.95, beta=0.02)
+    >>> saf.resonant_stability_code(ch, saf.SignForcing(0.02))
+    'US'
+    """
+    code = list(independent_code(chain, forcing))
+    verdict = {}
+    for row in near_resonances(chain, forcing, max_order, widths=False):
+        for mode, letter in zip(row.modes, row.resonant):
+            verdict[mode] = verdict.get(mode, True) and letter == "S"
+    for mode, ok in verdict.items():
+        code[mode - 1] = "S" if ok else "U"
+    return "".join(code)
+
+
+def warn_if_resonant(chain: Chain, forcing, code: str, max_order: int = 3) -> None:
+    """Warn (``AveragingValidityWarning``) when a near resonance changes ``code``."""
+    if not any(rates < LOCKING_SCAN for *_, rates in _candidate_pairs(chain, max_order)):
+        return
+    corrected = resonant_stability_code(chain, forcing, max_order)
+    if corrected != code:
+        warnings.warn(
+            f"near-resonant mode pairs change the stability code from {code!r} to {corrected!r}: "
+            "the independent-phase averaging does not hold there; see "
+            "saf_core.near_resonances and saf_core.resonant_stability_code",
+            AveragingValidityWarning, stacklevel=3)

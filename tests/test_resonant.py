@@ -143,3 +143,49 @@ def test_bad_input():
         ResonantSlowFlow(ch, SIGN, (1, 2), (1, 1), detuning=np.inf)
     with pytest.raises(ValueError, match="`frequency_ratio`"):
         two_dof_chain(0.9, 1.0, BETA)
+
+
+# -- screening -----------------------------------------------------------------------------
+
+def test_near_resonance_changes_the_code_and_warns():
+    ch = two_dof_chain(1.05, 1.95, BETA)
+    (row,) = saf.near_resonances(ch, SIGN, widths=False)
+    assert (row.modes, row.ratio, row.independent, row.resonant) == ((1, 2), (1, 1), "SS", "US")
+    assert not row.prediction_holds
+    with pytest.warns(saf.AveragingValidityWarning, match="'SS' to 'US'"):
+        assert saf.stability_code(ch, SIGN) == "SS"
+    assert saf.resonant_stability_code(ch, SIGN) == "US"
+
+
+def test_no_warning_where_the_resonance_does_not_change_the_answer():
+    import warnings
+
+    ch = two_dof_chain(1.05, 1.5, BETA)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", saf.AveragingValidityWarning)
+        assert saf.stability_code(ch, SIGN) == "SS"
+    assert saf.near_resonances(ch, SIGN, widths=False)[0].prediction_holds
+
+
+def test_locking_width_separates_holding_from_failing_detunings():
+    # The width is found by scanning an overridden detuning on one chain; chains of the
+    # family whose own detuning lies inside / outside it must fail / keep the prediction.
+    ch = two_dof_chain(1.1, 1.9, BETA)
+    (row,) = saf.near_resonances(ch, SIGN)
+    assert 2 < row.locking_width < 10
+    omega1 = ch.omega[0]
+    rate = ch.decay_rates.max()
+    for factor, holds in ((0.8, False), (1.25, True)):
+        ratio = 1 + factor * row.locking_width * rate / omega1
+        (other,) = saf.near_resonances(two_dof_chain(ratio, 1.9, BETA), SIGN, widths=False)
+        assert other.prediction_holds is holds
+    frame = saf.near_resonances(ch, SIGN, widths=False).to_frame()
+    assert list(frame.columns[:3]) == ["modes", "ratio", "frequency_ratio"]
+
+
+def test_near_resonances_bad_input():
+    ch = two_dof_chain(1.05, 1.5, BETA)
+    with pytest.raises(ValueError, match="`max_order`"):
+        saf.near_resonances(ch, SIGN, max_order=0)
+    with pytest.raises(ValueError, match="`chain`"):
+        saf.near_resonances("chain", SIGN)
