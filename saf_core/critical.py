@@ -291,8 +291,8 @@ def stability_code(chain: Chain, forcing, check_resonances: bool = True) -> str:
     Notes
     -----
     The letters assume independent modal phases.  When a mode pair lies within
-    ``saf_core.resonant.LOCKING_SCAN`` decay rates of a low-order frequency ratio, the
-    resonant slow flow of that pair is solved as well, and an
+    ``saf_core.resonant.LOCKING_SCAN`` decay rates of a 1:1 ratio, the resonant slow flow
+    of that pair is solved as well, and an
     :class:`AveragingValidityWarning` names the corrected code if it differs (see
     :func:`saf_core.resonant_stability_code`); ``check_resonances=False`` skips this.
     """

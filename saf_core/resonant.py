@@ -80,10 +80,10 @@ import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numba import njit
 from scipy import integrate, optimize
 
 from . import _phase_average as pa
+from ._resonant_kernel import curve_fourier
 from ._validation import as_amplitudes, as_finite_scalar
 from .chain import AveragingValidityWarning, Chain
 from .critical import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
@@ -178,6 +178,14 @@ class LockedState:
         """``"1<2"``: the locked cycle of mode 1 carrying mode 2 along."""
         return f"{self.dominant}<{self.partner}"
 
+    def initial_state(self, chain: Chain):
+        """Physical ``(x, v)`` on this locked state: ``theta_i = 0``, ``theta_j = psi/r``."""
+        i, j = (m - 1 for m in self.modes)
+        theta = np.zeros(chain.n)
+        theta[j] = self.psi / self.ratio[1]
+        A = self.amplitudes
+        return chain.from_modal(A * np.cos(theta), -chain.omega * A * np.sin(theta))
+
     def as_row(self) -> dict:
         row = {"label": self.label, "dominant": self.dominant, "partner": self.partner,
                "partner_share": self.partner_share, "psi": self.psi, "kind": self.kind,
@@ -216,76 +224,6 @@ def _laurent_eval(coef, u):
     k = np.arange(-K, K + 1)
     e = np.exp(1j * np.multiply.outer(u, k))
     return np.real(e @ coef), np.real(e @ (1j * k * coef))
-
-
-@njit(cache=True)
-def _curve_fourier(coef, heaviside, freqs, tol):
-    """``W(k) = (1/2pi) int w(u) e^{iku} du`` for the interval weights ``w`` of the switching
-    function ``T(u) = sum_k coef[k+K] e^{iku}``: ``sign(T)`` (sign forcing) or ``H(T)``.
-
-    The cuts are the unit-circle roots of ``z^K T(z)`` (companion-matrix eigenvalues,
-    polished by Newton steps on ``T``); each interval's weight comes from ``T`` at its
-    midpoint, so a spurious extra cut only splits an interval.
-    """
-    K = (coef.size - 1) // 2
-    hi = coef.size - 1
-    while hi > 0 and abs(coef[hi]) == 0.0:
-        hi -= 1
-    lo = 0
-    while lo < hi and abs(coef[lo]) == 0.0:
-        lo += 1
-    deg = hi - lo
-    cuts = np.empty(deg + 2)
-    count = 0
-    if deg > 0:
-        companion = np.zeros((deg, deg), dtype=np.complex128)
-        for m in range(deg):
-            companion[0, m] = -coef[hi - 1 - m] / coef[hi]
-        for m in range(1, deg):
-            companion[m, m - 1] = 1.0
-        roots = np.linalg.eigvals(companion)
-        scale = 0.0
-        for m in range(coef.size):
-            scale = max(scale, abs(coef[m]))
-        for z in roots:
-            if abs(abs(z) - 1.0) >= tol:
-                continue
-            u = np.angle(z) % (2 * np.pi)
-            for _ in range(2):
-                value = 0.0
-                slope = 0.0
-                for m in range(coef.size):
-                    e = coef[m] * np.exp(1j * (m - K) * u)
-                    value += e.real
-                    slope += (1j * (m - K) * e).real
-                if abs(slope) > 1e-12 * scale:
-                    u -= min(max(value / slope, -1e-3), 1e-3)
-            cuts[count] = u % (2 * np.pi)
-            count += 1
-    edges = np.empty(count + 2)
-    edges[0] = 0.0
-    edges[1:count + 1] = np.sort(cuts[:count])
-    edges[count + 1] = 2 * np.pi
-    out = np.zeros(freqs.size, dtype=np.complex128)
-    for piece in range(count + 1):
-        a = edges[piece]
-        b = edges[piece + 1]
-        if b - a <= 0.0:
-            continue
-        mid = 0.5 * (a + b)
-        value = 0.0
-        for m in range(coef.size):
-            value += (coef[m] * np.exp(1j * (m - K) * mid)).real
-        w = (1.0 if value > 0 else 0.0) if heaviside else (1.0 if value > 0 else (-1.0 if value < 0 else 0.0))
-        if w == 0.0:
-            continue
-        for n in range(freqs.size):
-            k = freqs[n]
-            if k == 0:
-                out[n] += w * (b - a)
-            else:
-                out[n] += w * (np.exp(1j * k * b) - np.exp(1j * k * a)) / (1j * k)
-    return out / (2 * np.pi)
 
 
 class ResonantSlowFlow:
@@ -520,7 +458,7 @@ class ResonantSlowFlow:
         sums = np.zeros(len(freqs), dtype=complex)
         other_w = np.zeros(m)
         for q, shift in enumerate(shifts):
-            W = _curve_fourier(self._curve(A, psi, shift), self._heaviside, freqs,
+            W = curve_fourier(self._curve(A, psi, shift), self._heaviside, freqs,
                                ROOT_CIRCLE_TOL) * weights[q]
             sums += W
             if m:
@@ -615,20 +553,10 @@ class ResonantSlowFlow:
             fallback = 4 * self.forcing.eps * self._tip / (self.chain.beta * np.pi * self._omega**3)
         return np.where(np.isfinite(a), a, fallback)
 
-    def locked_points(self, n_psi: int = 8, tol: float = 1e-10) -> ResultList:
-        """Phase-locked critical points (both pair amplitudes non-zero, other modes at rest).
-
-        Multi-start ``scipy.optimize.root`` on the pair's ``(A_i, A_j, psi)`` from a grid of
-        amplitude fractions of :meth:`amplitude_scale` and ``n_psi`` phases; stability from
-        the eigenvalues of :meth:`jacobian` (all ``n + 1`` directions).
-
-        Returns
-        -------
-        ResultList of LockedState, sorted by dominant mode then partner share.
-        """
+    def _pair_system(self):
+        """Scaled residual of the pair's ``(A_i, A_j, psi)`` with the other modes at rest."""
         i, j = self.i, self.j
-        scale = self.amplitude_scale()
-        sc = scale[[i, j]]
+        sc = self.amplitude_scale()[[i, j]]
         rate = max(self.decay[i], self.decay[j])
 
         def pair_rhs(x):
@@ -640,35 +568,63 @@ class ResonantSlowFlow:
             return np.array([dA[i] / (self.decay[i] * sc[0]), dA[j] / (self.decay[j] * sc[1]),
                              dpsi / rate])
 
-        fractions = (0.03, 0.2, 0.6, 1.0)
+        return pair_rhs, sc
+
+    def _solve(self, pair_rhs, start, tol):
+        """Root from ``start`` (scaled), signs folded into ``psi``; None if it fails."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            try:
+                sol = optimize.root(pair_rhs, start, method="hybr",
+                                    options={"xtol": 1e-12, "maxfev": MAX_EVALUATIONS})
+            except ValueError:
+                return None
+        x = sol.x.copy()
+        if not np.all(np.isfinite(x)) or np.max(np.abs(pair_rhs(x))) > tol:
+            return None
+        if np.any(np.abs(x[:2]) < 1e-7) or np.any(np.abs(x[:2]) > 20):
+            return None
+        # fold signs into the phases: -A_i is theta_i + pi, -A_j is theta_j + pi
+        if x[0] < 0:
+            x[0], x[2] = -x[0], x[2] - self.p * np.pi
+        if x[1] < 0:
+            x[1], x[2] = -x[1], x[2] + self.r * np.pi
+        x[2] = float(np.mod(x[2], 2 * np.pi))
+        return x
+
+    def locked_points(self, n_psi: int = 6, tol: float = 1e-10) -> ResultList:
+        """Phase-locked critical points (both pair amplitudes non-zero, other modes at rest).
+
+        Multi-start ``scipy.optimize.root`` on the pair's ``(A_i, A_j, psi)`` from a grid of
+        amplitude fractions of :meth:`amplitude_scale` and ``n_psi`` phases; stability from
+        the eigenvalues of :meth:`jacobian` (all ``n + 1`` directions).
+
+        Returns
+        -------
+        ResultList of LockedState, sorted by dominant mode then partner share.
+        """
+        pair_rhs, sc = self._pair_system()
+        fractions = (0.05, 0.3, 1.0)
         starts = [(a, b, s) for a in fractions for b in fractions if max(a, b) == 1.0 or a == b
                   for s in 2 * np.pi * np.arange(n_psi) / n_psi]
         found = []
-        for a, b, s in starts:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                try:
-                    sol = optimize.root(pair_rhs, [a, b, s], method="hybr",
-                                        options={"xtol": 1e-12, "maxfev": MAX_EVALUATIONS})
-                except ValueError:
-                    continue
-            x = sol.x.copy()
-            if not np.all(np.isfinite(x)) or np.max(np.abs(pair_rhs(x))) > tol:
-                continue
-            if np.any(np.abs(x[:2]) < 1e-7) or np.any(np.abs(x[:2]) > 20):
-                continue
-            # fold signs into the phases: -A_i is theta_i + pi, -A_j is theta_j + pi
-            if x[0] < 0:
-                x[0], x[2] = -x[0], x[2] - self.p * np.pi
-            if x[1] < 0:
-                x[1], x[2] = -x[1], x[2] + self.r * np.pi
-            x[2] = float(np.mod(x[2], 2 * np.pi))
-            if any(np.allclose(x[:2], y[:2], rtol=1e-6, atol=1e-9)
-                   and abs(np.angle(np.exp(1j * (x[2] - y[2])))) < 1e-6 for y in found):
+        for start in starts:
+            x = self._solve(pair_rhs, start, tol)
+            if x is None or any(np.allclose(x[:2], y[:2], rtol=1e-6, atol=1e-9)
+                                and abs(np.angle(np.exp(1j * (x[2] - y[2])))) < 1e-6 for y in found):
                 continue
             found.append(x)
         states = [self._make_state(x[:2] * sc, x[2]) for x in found]
         return ResultList(sorted(states, key=lambda s: (s.dominant, s.partner_share)))
+
+    def locked_point_near(self, A, psi, tol: float = 1e-10):
+        """The locked state reached by Newton-type iteration from a guess ``(A, psi)``
+        (pair amplitudes of ``A`` used), or None.  For continuation along a parameter."""
+        A = as_amplitudes(A, self.n)
+        pair_rhs, sc = self._pair_system()
+        x = self._solve(pair_rhs, [A[self.i] / sc[0], A[self.j] / sc[1],
+                                   as_finite_scalar(psi, "psi")], tol)
+        return None if x is None else self._make_state(x[:2] * sc, x[2])
 
     def _make_state(self, pair_amplitudes, psi) -> LockedState:
         A = np.zeros(self.n)
@@ -717,12 +673,16 @@ def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", AveragingValidityWarning)
         warnings.simplefilter("ignore", RuntimeWarning)
-        for start in ([-6, 0], [-4, 0], [-2, 0], [0, 1], [1, 2], [-1, 1]):
+        # small tip mass, kappa ~ 1: omega_2^2/omega_1^2 ~ 1 + 2 sqrt(mu)
+        guess = math.log(max(((ratio**2 - 1) / 2) ** 2, 1e-12))
+        for start in ([guess, 0], [guess, 0.1], [guess, -0.1], [-6, 0], [-4, 0], [-2, 0],
+                      [0, 1], [1, 2], [-1, 1]):
             try:
                 sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-14})
             except (ValueError, OverflowError):
                 continue
-            if sol.success and np.max(np.abs(residual(sol.x))) < 1e-12:
+            # hybr may report "no progress" once the residual is at rounding level
+            if np.max(np.abs(residual(sol.x))) < 1e-12:
                 break
         else:
             raise ValueError(f"no chain of the family has `frequency_ratio`={ratio} and `q`={q}")
@@ -795,19 +755,36 @@ def nearest_ratio(frequency_ratio: float, max_order: int) -> tuple:
     return best[1]
 
 
+def partner_is_driven(flow: ResonantSlowFlow, dominant: int) -> bool:
+    """Whether the tip force of a ``dominant``-mode cycle has a harmonic at the partner's
+    frequency: always at 1:1; at ``p:1`` for the slower mode when the force has a ``p``-th
+    harmonic (Heaviside: every order; sign forcing, a square wave: odd ``p``); never for the
+    faster mode of ``p:r`` with ``p > r`` (its harmonics all lie above the partner)."""
+    p, r = flow.ratio
+    if (p, r) == (1, 1):
+        return True
+    if dominant != flow.modes[0] or r != 1:
+        return False
+    return isinstance(flow.forcing, HeavisideForcing) or p % 2 == 1
+
+
 def pair_letters(flow: ResonantSlowFlow, fallback: str) -> str:
     """``S``/``U`` for the pair's two modes from the flow's locked states.
 
-    A mode is ``S`` when a stable locked state dominated by it exists, ``U`` when locked
-    states dominated by it exist but none is stable; with none at all (its partner is not
-    driven at this ratio, e.g. mode ``j`` at 3:1) the independent-phase letter ``fallback``
-    (two letters, modes ``i, j``) stands.
+    A mode whose cycle drives its partner (:func:`partner_is_driven`) has no cycle
+    without it: it is ``S`` exactly when a stable locked state dominated by it exists.  A
+    mode that does not drive its partner keeps its independent-phase letter from
+    ``fallback`` (two letters, modes ``i, j``) unless a locked state dominated by it exists,
+    which then decides.
     """
     states = flow.locked_points()
     letters = []
     for mode, old in zip(flow.modes, fallback):
         mine = [s for s in states if s.dominant == mode]
-        letters.append(old if not mine else ("S" if any(s.stable for s in mine) else "U"))
+        if mine or partner_is_driven(flow, mode):
+            letters.append("S" if any(s.stable for s in mine) else "U")
+        else:
+            letters.append(old)
     return "".join(letters)
 
 
@@ -924,7 +901,14 @@ def resonant_stability_code(chain: Chain, forcing, max_order: int = 3) -> str:
     return "".join(code)
 
 
-def warn_if_resonant(chain: Chain, forcing, code: str, max_order: int = 3) -> None:
+#: Order of the ratios that :func:`saf_core.stability_code` screens by default: 1:1 only.
+#: The locking widths measured for 2:1 (0.46 decay rates) and 3:1 (0) are small, and
+#: their general-path search costs seconds per pair; :func:`near_resonances` with
+#: ``max_order=3`` examines them on request.
+WARNING_ORDER = 1
+
+
+def warn_if_resonant(chain: Chain, forcing, code: str, max_order: int = WARNING_ORDER) -> None:
     """Warn (``AveragingValidityWarning``) when a near resonance changes ``code``."""
     if not any(rates < LOCKING_SCAN for *_, rates in _candidate_pairs(chain, max_order)):
         return
@@ -935,3 +919,61 @@ def warn_if_resonant(chain: Chain, forcing, code: str, max_order: int = 3) -> No
             "the independent-phase averaging does not hold there; see "
             "saf_core.near_resonances and saf_core.resonant_stability_code",
             AveragingValidityWarning, stacklevel=3)
+
+
+def weakest_locked_state(flow: ResonantSlowFlow, dominant: int):
+    """The locked state dominated by ``dominant`` with the smallest partner share -- the
+    continuation of that mode's single-mode cycle -- or None."""
+    mine = [s for s in flow.locked_points() if s.dominant == dominant]
+    return min(mine, key=lambda s: s.partner_share) if mine else None
+
+
+def one_to_one_boundary(frequency_ratio: float, forcing, beta: float, mode: int = 1,
+                        q_range=None, steps: int = 24, xtol: float = 1e-4):
+    """``q`` at which the locked cycle of ``mode`` of :func:`two_dof_chain` is lost near 1:1.
+
+    The paper's criterion puts this at ``q = 2`` for mode 1 and ``q = 1/2`` for mode 2,
+    for every frequency ratio (eqs. 6-8).  The state of :func:`weakest_locked_state` is
+    taken at the safe end of ``q_range`` (default ``(1.0, 1.999)`` for mode 1,
+    ``(1.0, 0.501)`` for mode 2, first entry the start) and continued along ``steps``
+    values of ``q``, each solve started from the previous state; the first ``q`` where it
+    turns unstable (Hopf) or ceases to exist (saddle-node, or it is no longer dominated by
+    ``mode``) is refined by bisection.  None when the state survives the whole range or
+    does not exist at its start.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> round(saf.resonant.one_to_one_boundary(1.05, saf.SignForcing(0.02), beta=0.02), 2)
+    1.88
+    """
+    if mode not in (1, 2):
+        raise ValueError(f"`mode` must be 1 or 2, got {mode!r}")
+    if q_range is None:
+        q_range = (1.0, 1.999) if mode == 1 else (1.0, 0.501)
+    start, end = (float(v) for v in q_range)
+
+    def follow(q, anchor):
+        flow = ResonantSlowFlow(two_dof_chain(frequency_ratio, q, beta), forcing, (1, 2), (1, 1))
+        near = flow.locked_point_near(anchor.amplitudes, anchor.psi)
+        return near if near is not None and near.dominant == mode and near.stable else None
+
+    first = ResonantSlowFlow(two_dof_chain(frequency_ratio, start, beta), forcing, (1, 2), (1, 1))
+    state = weakest_locked_state(first, mode)
+    if state is None or not state.stable:
+        return None
+    prev = start
+    for q in np.linspace(start, end, steps)[1:]:
+        nxt = follow(q, state)
+        if nxt is None:
+            good, bad, anchor = prev, q, state
+            while abs(bad - good) > xtol:
+                mid = 0.5 * (good + bad)
+                found = follow(mid, anchor)
+                if found is None:
+                    bad = mid
+                else:
+                    good, anchor = mid, found
+            return float(0.5 * (good + bad))
+        state, prev = nxt, q
+    return None

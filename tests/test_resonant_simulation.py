@@ -4,11 +4,14 @@ Every run starts on a locked state ``(A, psi)`` of :class:`ResonantSlowFlow` (mo
 ``theta_i = 0``, ``theta_j = psi/r``) and the modal amplitudes are averaged over the last
 10 % of the run.  The independent-phase theory (eqs. 2, 12) puts the partner at zero.
 """
+import dataclasses
+
 import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.resonant import ResonantSlowFlow, two_dof_chain
+from saf_core.resonant import (ResonantSlowFlow, one_to_one_boundary, two_dof_chain,
+                               weakest_locked_state)
 
 BETA, EPS = 0.02, 0.02
 SIGN = saf.SignForcing(EPS)
@@ -16,12 +19,8 @@ SIGN = saf.SignForcing(EPS)
 
 def simulate_from(ch, forcing, state, decay_times, amplitude_factors=(1.0, 1.0)):
     """Mean modal amplitudes over the last 10 % of a run started on ``state``."""
-    i, j = (m - 1 for m in state.modes)
-    p, r = state.ratio
-    A = state.amplitudes * np.array(amplitude_factors)
-    theta = np.zeros(ch.n)
-    theta[j] = state.psi / r
-    x, v = ch.from_modal(A * np.cos(theta), -ch.omega * A * np.sin(theta))
+    state = dataclasses.replace(state, amplitudes=state.amplitudes * np.array(amplitude_factors))
+    x, v = state.initial_state(ch)
     T = decay_times / ch.decay_rates[0]
     res = saf.simulate(ch, forcing, x, v, (0.0, T), t_eval=np.linspace(0.9 * T, T, 2000))
     assert res.success
@@ -48,18 +47,14 @@ def test_sign_one_to_one_stable_locked_states_are_reached(ratio, q):
 def _mode1_locked(q):
     ch = two_dof_chain(1.05, q, BETA)
     rf = ResonantSlowFlow(ch, SIGN, (1, 2), (1, 1))
-    states = rf.locked_points()
-    weakest = min((s for s in states if s.dominant == 1), key=lambda s: s.partner_share)
-    mode2 = [s for s in states if s.dominant == 2 and s.stable]
-    return ch, weakest, mode2
+    mode2 = [s for s in rf.locked_points() if s.dominant == 2 and s.stable]
+    return ch, weakest_locked_state(rf, 1), mode2
 
 
 @pytest.mark.slow
 def test_shifted_stability_boundary_of_mode_one_near_one_to_one():
-    from scipy import optimize
-
-    growth = lambda q: float(np.max(np.real(_mode1_locked(q)[1].eigenvalues)))  # noqa: E731
-    q_c = optimize.brentq(growth, 1.7, 1.97, xtol=1e-3)
+    q_c = one_to_one_boundary(1.05, SIGN, BETA, q_range=(1.7, 1.97), xtol=1e-3)
+    assert q_c is not None
     # several per cent below the paper's q = 2, where eqs. 6-7 still call mode 1 stable
     assert 1.8 < q_c < 1.95
     ch_above, locked_above, mode2_above = _mode1_locked(q_c + 0.05)
