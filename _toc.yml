@@ -12,6 +12,7 @@ parts:
       - file: book/05_heaviside_4dof
       - file: book/06_appendices
       - file: book/07_beyond
+      - file: book/08_near_resonance
   - caption: Reference
     chapters:
       - file: book/reproduction_status

@@ -275,7 +275,7 @@ def axial_points(chain: Chain, forcing) -> CriticalPoints:
 
 def axial_stability(chain: Chain, forcing) -> np.ndarray:
     """Boolean per mode: its single-mode limit cycle exists and is stable (Tables 1, 3)."""
-    return np.array([c == "S" for c in stability_code(chain, forcing)])
+    return np.array([c == "S" for c in stability_code(chain, forcing, check_resonances=False)])
 
 
 def stability_code(chain: Chain, forcing, check_resonances: bool = True) -> str:

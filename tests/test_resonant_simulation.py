@@ -4,27 +4,15 @@ Every run starts on a locked state ``(A, psi)`` of :class:`ResonantSlowFlow` (mo
 ``theta_i = 0``, ``theta_j = psi/r``) and the modal amplitudes are averaged over the last
 10 % of the run.  The independent-phase theory (eqs. 2, 12) puts the partner at zero.
 """
-import dataclasses
-
 import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.resonant import (ResonantSlowFlow, one_to_one_boundary, two_dof_chain,
-                               weakest_locked_state)
+from saf_core.resonant import (ResonantSlowFlow, one_to_one_boundary, simulated_amplitudes,
+                               two_dof_chain, weakest_locked_state)
 
 BETA, EPS = 0.02, 0.02
 SIGN = saf.SignForcing(EPS)
-
-
-def simulate_from(ch, forcing, state, decay_times, amplitude_factors=(1.0, 1.0)):
-    """Mean modal amplitudes over the last 10 % of a run started on ``state``."""
-    state = dataclasses.replace(state, amplitudes=state.amplitudes * np.array(amplitude_factors))
-    x, v = state.initial_state(ch)
-    T = decay_times / ch.decay_rates[0]
-    res = saf.simulate(ch, forcing, x, v, (0.0, T), t_eval=np.linspace(0.9 * T, T, 2000))
-    assert res.success
-    return saf.modal_amplitudes(res, ch).mean(axis=1)
 
 
 def heaviside_for(ch, q_tilde=1.4, x0_factor=0.003):
@@ -39,7 +27,7 @@ def test_sign_one_to_one_stable_locked_states_are_reached(ratio, q):
     states = [s for s in ResonantSlowFlow(ch, SIGN, (1, 2), (1, 1)).locked_points() if s.stable]
     assert states
     for s in states:
-        end = simulate_from(ch, SIGN, s, 30, amplitude_factors=(1.01, 0.98))
+        end = simulated_amplitudes(ch, SIGN, s, 30, factors=(1.01, 0.98))
         np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
         assert end[s.partner - 1] > 0.05 * end[s.dominant - 1]  # a partner the paper sets to 0
 
@@ -63,10 +51,10 @@ def test_shifted_stability_boundary_of_mode_one_near_one_to_one():
     # below: a run started on the locked mode-1 state stays there
     ch_below, locked_below, _ = _mode1_locked(q_c - 0.07)
     assert locked_below.stable
-    end = simulate_from(ch_below, SIGN, locked_below, 60, amplitude_factors=(1.0, 1.02))
+    end = simulated_amplitudes(ch_below, SIGN, locked_below, 60, factors=(1.0, 1.02))
     np.testing.assert_allclose(end, locked_below.amplitudes, rtol=0.025)
     # above: the same start ends on the locked mode-2 state
-    end = simulate_from(ch_above, SIGN, locked_above, 150, amplitude_factors=(1.0, 1.02))
+    end = simulated_amplitudes(ch_above, SIGN, locked_above, 150, factors=(1.0, 1.02))
     np.testing.assert_allclose(end, mode2_above[0].amplitudes, rtol=0.02)
 
 
@@ -76,7 +64,7 @@ def test_sign_three_to_one_partner_is_driven_by_the_third_harmonic():
     rf = ResonantSlowFlow(ch, SIGN, (1, 2), (3, 1))
     (s,) = [s for s in rf.locked_points() if s.stable]
     assert s.dominant == 1
-    end = simulate_from(ch, SIGN, s, 30)
+    end = simulated_amplitudes(ch, SIGN, s, 30)
     np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
 
 
@@ -88,6 +76,6 @@ def test_heaviside_locked_states_are_reached(ratio, pr):
     states = [s for s in ResonantSlowFlow(ch, f, (1, 2), pr).locked_points() if s.stable]
     assert states
     for s in states:
-        end = simulate_from(ch, f, s, 30)
+        end = simulated_amplitudes(ch, f, s, 30)
         np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
         assert end[s.partner - 1] > 0.05 * end[s.dominant - 1]
