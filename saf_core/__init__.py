@@ -59,10 +59,12 @@ __all__ += ["LockedState", "NearResonance", "ResonantSlowFlow", "ResonantTraject
             "near_resonances", "resonant_stability_code", "two_dof_chain"]
 from .simulate import SimulationResult, modal_amplitudes, simulate
 from .basins import (BasinResult, BasinSettings, InitialConditions, LimitCycleLabeller,
-                     basin_fractions, label_attractor, sample_initial_conditions)
+                     LockedCycleLabeller, basin_fractions, label_attractor,
+                     sample_initial_conditions)
 
 __all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult", "BasinSettings",
-            "InitialConditions", "LimitCycleLabeller", "basin_fractions", "label_attractor",
+            "InitialConditions", "LimitCycleLabeller", "LockedCycleLabeller", "basin_fractions",
+            "label_attractor",
             "sample_initial_conditions"]
 from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
 from ._store import StoreError

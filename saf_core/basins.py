@@ -28,6 +28,7 @@ from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_sca
 from .chain import Chain
 from .critical import amplitude_bounds, axial_amplitudes
 from .forcing import SignForcing
+from .resonant import ResonantSlowFlow, near_resonances
 from .simulate import (SimulationResult, _as_state, default_max_switches, divergence_bounds,
                        modal_amplitudes)
 
@@ -216,7 +217,8 @@ class LimitCycleLabeller:
     and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;
     otherwise 0.
 
-    This is the default labeller of :func:`basin_fractions`.  Any object with the same
+    Its subclass :class:`LockedCycleLabeller` is the default labeller of
+    :func:`basin_fractions`.  Any object with the same
     two methods can replace it (the role of a mapper in Attractors.jl):
 
     * ``label_states(x, v, frequency) -> ndarray of int``: ``x, v`` of shape ``(k, n)``
@@ -285,6 +287,68 @@ class LimitCycleLabeller:
         freq = np.pi * (tail.size - 1) / (tail[-1] - tail[0]) if tail.size >= 3 else np.nan
         return int(self.label_states(result.x_final[None], result.v_final[None], [freq])[0])
 
+
+
+@dataclass(frozen=True, eq=False)
+class LockedCycleLabeller(LimitCycleLabeller):
+    """:class:`LimitCycleLabeller` that also recognises phase-locked cycles.
+
+    Near a 1:1 frequency ratio (within :data:`saf_core.resonant.LOCKING_SCAN` decay rates,
+    ratios up to ``max_order``) a single-mode cycle carries its partner along: the stable
+    locked states of :meth:`saf_core.ResonantSlowFlow.locked_points` replace it, often with
+    the partner at 20 % or more of the dominant amplitude, far above the forced level the
+    independent-phase labels allow.  A state the base criteria leave at 0 gets the label
+    of a locked state's dominant mode when both pair amplitudes lie within ``amp_rtol``
+    (relative to the dominant amplitude) of the locked ones and every mode outside the pair
+    stays below ``other_factor`` times its forced level; the frequency test is not applied
+    to locked states (the common frequency lies between the two modal ones).
+
+    Attributes
+    ----------
+    locked_states : tuple of LockedState
+        The stable locked states used, in the order they are tried.
+
+    Examples
+    --------
+    >>> import saf_core as saf
+    >>> ch = saf.two_dof_chain(1.05, 1.5, beta=0.02)
+    >>> labeller = saf.LockedCycleLabeller(ch, saf.SignForcing(0.02))
+    >>> [s.label for s in labeller.locked_states]
+    ['1<2', '2<1']
+    >>> x, v = labeller.locked_states[0].initial_state(ch)
+    >>> int(saf.LimitCycleLabeller(ch, saf.SignForcing(0.02)).label_states([x], [v])[0]), int(labeller.label_states([x], [v])[0])
+    (0, 1)
+    """
+
+    max_order: int = 1
+
+    def __post_init__(self):
+        super().__post_init__()
+        locked = []
+        for row in near_resonances(self.chain, self.forcing, self.max_order, widths=False):
+            flow = ResonantSlowFlow(self.chain, self.forcing, row.modes, row.ratio)
+            locked.extend(s for s in flow.locked_points() if s.stable)
+        object.__setattr__(self, "locked_states", tuple(locked))
+
+    def label_states(self, x, v, frequency=None) -> np.ndarray:
+        labels = np.asarray(super().label_states(x, v, frequency)).copy()
+        if not self.locked_states or not np.any(labels == 0):
+            return labels
+        n = self.chain.n
+        xs = _as_state(x, n, "x", batch=True)
+        vs = _as_state(v, n, "v", batch=True)
+        A = modal_amplitudes((xs.T, vs.T), self.chain).T
+        for state in self.locked_states:
+            pair = [m - 1 for m in state.modes]
+            dom = state.dominant - 1
+            ok = labels == 0
+            ok &= np.all(np.abs(A[:, pair] - state.amplitudes[pair])
+                         <= self.amp_rtol * state.amplitudes[dom], axis=1)
+            for j in range(n):
+                if j not in pair:
+                    ok &= A[:, j] <= self.other_factor * self._levels[dom, j]
+            labels[ok] = state.dominant
+        return labels
 
 def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
                     freq_rtol: float = 0.01, other_factor: float = 3.0):
@@ -461,6 +525,10 @@ class BasinResult:
     decay_time : float
         Slowest modal decay time ``2/(beta omega_1^2)``; ``t_max`` is in these units.
     t_max : float
+    locked_cycles : tuple of LockedState
+        Phase-locked cycles the labeller recognised (:class:`LockedCycleLabeller`): label
+        ``k`` then also stands for the locked cycle dominated by mode ``k``, which carries
+        its partner (see :attr:`locked_modes`).
     """
 
     fractions: dict
@@ -476,6 +544,12 @@ class BasinResult:
     A_star: np.ndarray
     decay_time: float
     t_max: float
+    locked_cycles: tuple = ()
+
+    @property
+    def locked_modes(self) -> tuple:
+        """Labels (modes) that denote a phase-locked cycle with a partner, not a single mode."""
+        return tuple(sorted({s.dominant for s in self.locked_cycles}))
 
     @property
     def n_ics(self) -> int:
@@ -493,7 +567,8 @@ class BasinResult:
         keys = sorted(self.counts)
         return pd.DataFrame({"label": keys, "count": [self.counts[k] for k in keys],
                              "fraction": [self.fractions[k] for k in keys],
-                             "stderr": [self.stderr[k] for k in keys]})
+                             "stderr": [self.stderr[k] for k in keys],
+                             "locked": [k in self.locked_modes for k in keys]})
 
     def per_ic_frame(self):
         """One row per initial condition: where it started (``A0_i, theta0_i, x0_i,
@@ -525,7 +600,8 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     """Fractions of initial conditions reaching each single-mode limit cycle.
 
     Three pieces: the initial conditions (:func:`sample_initial_conditions`, or ``ics``),
-    a labeller mapping states to labels (:class:`LimitCycleLabeller`, or your own), and
+    a labeller mapping states to labels (:class:`LockedCycleLabeller` -- single-mode and
+    phase-locked cycles -- or your own), and
     the orchestration here.  Each initial condition is simulated exactly and checked
     every ``window`` slowest decay times ``2/(beta omega_1^2)``: its state is labelled
     (dominant frequency from the switches in the last interval).  A run stops once the
@@ -580,7 +656,7 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     tolerances = {k: v for k, v in dict(amp_rtol=amp_rtol, freq_rtol=freq_rtol,
                                          other_factor=other_factor).items() if v is not None}
     if labeller is None:
-        labeller = LimitCycleLabeller(ch, forcing, **tolerances)
+        labeller = LockedCycleLabeller(ch, forcing, **tolerances)
     elif tolerances:
         raise ValueError(f"`labeller` is given: {sorted(tolerances)} belong to the default labeller")
     elif not callable(getattr(labeller, "label_states", None)):
@@ -623,4 +699,5 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
                        t_final=merged["t_final"], settled=merged["settled"],
                        n_switches=merged["n_switches"], initial=ics,
                        A_star=axial_amplitudes(ch, forcing), decay_time=slowest_decay_time(ch),
-                       t_max=settings.t_max)
+                       t_max=settings.t_max,
+                       locked_cycles=tuple(getattr(labeller, "locked_states", ())))

@@ -4,6 +4,8 @@ Every run starts on a locked state ``(A, psi)`` of :class:`ResonantSlowFlow` (mo
 ``theta_i = 0``, ``theta_j = psi/r``) and the modal amplitudes are averaged over the last
 10 % of the run.  The independent-phase theory (eqs. 2, 12) puts the partner at zero.
 """
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -79,3 +81,24 @@ def test_heaviside_locked_states_are_reached(ratio, pr):
         end = simulated_amplitudes(ch, f, s, 30)
         np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
         assert end[s.partner - 1] > 0.05 * end[s.dominant - 1]
+
+
+@pytest.mark.slow
+def test_basin_labels_name_locked_cycles_by_their_dominant_mode():
+    ch = two_dof_chain(1.05, 1.5, BETA)
+    locked = saf.LockedCycleLabeller(ch, SIGN)
+    plain = saf.LimitCycleLabeller(ch, SIGN)
+    assert {s.label for s in locked.locked_states} == {"1<2", "2<1"}
+    for s in locked.locked_states:
+        x, v = s.initial_state(ch)
+        T = 30 / ch.decay_rates[0]
+        res = saf.simulate(ch, SIGN, x, v, (0.0, T))
+        assert locked.label_run(res) == s.dominant
+        # a state off the locked one (partner doubled) is not taken for it
+        xs, vs = dataclasses.replace(s, amplitudes=s.amplitudes * np.where(
+            np.arange(2) == s.partner - 1, 2.0, 1.0)).initial_state(ch)
+        assert locked.label_states([xs], [vs], [np.nan])[0] == plain.label_states([xs], [vs], [np.nan])[0]
+    bf = saf.basin_fractions(ch, SIGN, n_ics=8, seed=2, progress=False, n_workers=1)
+    assert bf.locked_modes == (1, 2)
+    assert bf.fractions[0] == 0.0 and bf.fractions[1] + bf.fractions[2] == 1.0
+    assert bf.to_frame().set_index("label").loc[[1, 2], "locked"].all()
