@@ -606,8 +606,9 @@ class ResonantSlowFlow:
         """
         pair_rhs, sc = self._pair_system()
         fractions = (0.05, 0.3, 1.0)
-        starts = [(a, b, s) for a in fractions for b in fractions if max(a, b) == 1.0 or a == b
-                  for s in 2 * np.pi * np.arange(n_psi) / n_psi]
+        starts = self._forced_partner_starts(sc)
+        starts += [(a, b, s) for a in fractions for b in fractions if max(a, b) == 1.0 or a == b
+                   for s in 2 * np.pi * np.arange(n_psi) / n_psi]
         found = []
         for start in starts:
             x = self._solve(pair_rhs, start, tol)
@@ -617,6 +618,21 @@ class ResonantSlowFlow:
             found.append(x)
         states = [self._make_state(x[:2] * sc, x[2]) for x in found]
         return ResultList(sorted(states, key=lambda s: (s.dominant, s.partner_share)))
+
+    def _forced_partner_starts(self, sc):
+        """Scaled starts on each mode's cycle with its partner at the driven response of the
+        1:1 estimate (module docstring): ``tan(psi) = Delta/d_p``, ``A_p = 2 c_p cos(psi)/(pi d_p)``."""
+        scale = self.amplitude_scale()
+        starts = []
+        for dom, partner, slot in ((self.i, self.j, 1), (self.j, self.i, 0)):
+            d_p = self.decay[partner]
+            psi = math.atan2(self.detuning, d_p)
+            a_p = abs(2 * self._coupling[partner] * math.cos(psi) / (np.pi * d_p))
+            x = [1.0, 1.0, psi]
+            x[slot] = a_p / sc[slot]
+            x[1 - slot] = scale[dom] / sc[1 - slot]
+            starts.append(tuple(x))
+        return starts
 
     def locked_point_near(self, A, psi, tol: float = 1e-10):
         """The locked state reached by Newton-type iteration from a guess ``(A, psi)``
