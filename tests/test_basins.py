@@ -163,7 +163,8 @@ def test_suu_all_mode_one_and_result_table():
     bf = saf.basin_fractions(ch, saf.SignForcing(EPS), n_ics=60, progress=False)
     assert bf.fractions[1] == 1.0 and bf.stderr[1] == 0.0 and bf.modes_reached == (1,)
     frame = bf.to_frame()
-    assert list(frame.columns) == ["label", "count", "fraction", "stderr"]
+    assert list(frame.columns) == ["label", "count", "fraction", "stderr", "locked"]
+    assert not frame["locked"].any() and bf.locked_cycles == ()  # no pair near 1:1
     assert frame["count"].sum() == 60 and set(frame["label"]) == {-1, 0, 1, 2, 3}
     # amplitudes at the end sit on the mode-1 cycle, frequency near omega_1
     A_star = saf.axial_amplitudes(ch, saf.SignForcing(EPS))
