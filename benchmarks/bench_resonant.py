@@ -43,6 +43,6 @@ def run():
     rows.append(_row("resonant rhs 3:1 sign, n=2 (general)", third, sign, (3, 1), A3))
     eps = 1.4 * near.beta * near.omega[0] ** 2 / near.tip[0] ** 2
     heavi = saf.HeavisideForcing(eps, 0.003 * near.tip[-1])
-    Ah = saf.axial_amplitudes(near, heavi) * np.array([1.0, 0.3])
+    Ah = saf.axial_amplitudes(near, heavi)[0] * np.array([1.0, 0.3])  # q~_1 = 1.4 sets the scale
     rows.append(_row("resonant rhs 1:1 Heaviside, n=2", near, heavi, (1, 1), Ah))
     return rows
