@@ -53,10 +53,12 @@ from . import plotting
 
 __all__ += ["plotting"]
 from .resonant import (LockedState, NearResonance, ResonantSlowFlow, ResonantTrajectory,
-                       near_resonances, resonant_stability_code, two_dof_chain)
+                       near_resonances, resonance_clusters, resonant_stability_code,
+                       two_dof_chain)
 
 __all__ += ["LockedState", "NearResonance", "ResonantSlowFlow", "ResonantTrajectory",
-            "near_resonances", "resonant_stability_code", "two_dof_chain"]
+            "near_resonances", "resonance_clusters", "resonant_stability_code",
+            "two_dof_chain"]
 from .simulate import SimulationResult, modal_amplitudes, simulate
 from .basins import (BasinResult, BasinSettings, InitialConditions, LimitCycleLabeller,
                      LockedCycleLabeller, basin_fractions, label_attractor,

@@ -894,12 +894,43 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
     return ResultList(rows)
 
 
+#: Two near pairs that share a mode, each closer than this many decay rates to its ratio,
+#: make a cluster of three or more mutually locked modes, which a pair analysis cannot
+#: describe: in the last six-mass chain of chapter 7 (modes 4, 5, 6 within 7 % of each
+#: other) the exact motion settles on a three-mode locked cycle that neither the paper's
+#: criterion nor the pair flow predicts (tests/test_resonant_simulation.py).  The value is
+#: the scale of the widths in :data:`LOCKING_SCAN`'s notes.
+CLUSTER_LINK = 5.0
+
+
+def resonance_clusters(rows) -> tuple:
+    """Groups (sorted mode tuples) of three or more modes linked by near pairs of ``rows``
+    (:func:`near_resonances` results) closer than :data:`CLUSTER_LINK` decay rates."""
+    parent = {}
+
+    def root(m):
+        while parent.setdefault(m, m) != m:
+            m = parent[m]
+        return m
+
+    for row in rows:
+        if row.detuning_in_decay_rates < CLUSTER_LINK:
+            a, b = (root(m) for m in row.modes)
+            parent[a] = b
+    groups = {}
+    for m in parent:
+        groups.setdefault(root(m), []).append(m)
+    return tuple(sorted(tuple(sorted(g)) for g in groups.values() if len(g) >= 3))
+
+
 def resonant_stability_code(chain: Chain, forcing, max_order: int = 3) -> str:
     """Stability letter per mode with every near resonance accounted for.
 
     Modes outside near-resonant pairs keep the paper's letter; a mode in one or more
     pairs of :func:`near_resonances` is ``S`` only if every such pair's resonant flow calls
-    it stable (the locked state's Jacobian includes the growth of all other modes).
+    it stable (the locked state's Jacobian includes the growth of all other modes).  Modes
+    of a :func:`resonance_clusters` group are marked ``?``: there the modes lock as a group
+    and neither criterion applies.
 
     Examples
     --------
@@ -909,12 +940,14 @@ def resonant_stability_code(chain: Chain, forcing, max_order: int = 3) -> str:
     'US'
     """
     code = list(independent_code(chain, forcing))
+    rows = near_resonances(chain, forcing, max_order, widths=False)
+    clustered = {m for group in resonance_clusters(rows) for m in group}
     verdict = {}
-    for row in near_resonances(chain, forcing, max_order, widths=False):
+    for row in rows:
         for mode, letter in zip(row.modes, row.resonant):
             verdict[mode] = verdict.get(mode, True) and letter == "S"
     for mode, ok in verdict.items():
-        code[mode - 1] = "S" if ok else "U"
+        code[mode - 1] = "?" if mode in clustered else ("S" if ok else "U")
     return "".join(code)
 
 
@@ -931,9 +964,11 @@ def warn_if_resonant(chain: Chain, forcing, code: str, max_order: int = WARNING_
         return
     corrected = resonant_stability_code(chain, forcing, max_order)
     if corrected != code:
+        unknown = ("; '?': modes locked as a group of three or more, where neither criterion "
+                   "applies") if "?" in corrected else ""
         warnings.warn(
-            f"near-resonant mode pairs change the stability code from {code!r} to {corrected!r}: "
-            "the independent-phase averaging does not hold there; see "
+            f"near-resonant mode pairs change the stability code from {code!r} to {corrected!r}"
+            f"{unknown}: the independent-phase averaging does not hold there; see "
             "saf_core.near_resonances and saf_core.resonant_stability_code",
             AveragingValidityWarning, stacklevel=3)
 

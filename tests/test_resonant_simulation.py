@@ -102,3 +102,24 @@ def test_basin_labels_name_locked_cycles_by_their_dominant_mode():
     assert bf.locked_modes == (1, 2)
     assert bf.fractions[0] == 0.0 and bf.fractions[1] + bf.fractions[2] == 1.0
     assert bf.to_frame().set_index("label").loc[[1, 2], "locked"].all()
+
+
+@pytest.mark.slow
+def test_three_mutually_near_modes_form_a_cluster_the_pair_flow_cannot_answer():
+    # modes 4, 5, 6 of this 6-mass chain (chapter 7's study) lie within 7 % of each other;
+    # the pair flow (5, 6) has only a mode-6 locked state, the exact motion from either
+    # axial start settles on a mode-5-dominated cycle with modes 4 and 6 locked to it
+    ch = saf.Chain([1.0, 3.295421774068171, 2.034786893271305, 1.9502655225433714,
+                    0.6871656977370277, 0.02397538527010609],
+                   [1.0, 1.3658598621883298, 1.8393726888950874, 1.6584533709137999,
+                    1.0113587401735484, 0.06436469542472294], beta=BETA)
+    rows = saf.near_resonances(ch, SIGN, max_order=1, widths=False)
+    assert saf.resonance_clusters(rows) == ((4, 5, 6),)
+    code = saf.resonant_stability_code(ch, SIGN, max_order=1)
+    assert code[3:] == "???"
+    A_star = saf.axial_amplitudes(ch, SIGN)
+    x, v = ch.from_modal(np.where(np.arange(6) == 5, A_star, 0.01 * A_star), np.zeros(6))
+    T = 100 / ch.decay_rates[4]
+    res = saf.simulate(ch, SIGN, x, v, (0.0, T), t_eval=np.linspace(0.9 * T, T, 2000))
+    end = saf.modal_amplitudes(res, ch).mean(axis=1)
+    assert end[4] > end[5] > end[3] > 0.2 * end[4]
