@@ -7,27 +7,17 @@ repeats), with the ratio to ``SlowFlow.rhs`` of the same chain and forcing.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 import saf_core as saf
-
-
-def best_time(fn, repeat=200):
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+from benchmarks.bench_slowflow import best_time
 
 
 def _row(name, chain, forcing, ratio, A):
     flow = saf.ResonantSlowFlow(chain, forcing, (1, 2), ratio)
     slow = saf.SlowFlow(chain, forcing)
-    t_res = best_time(lambda: flow.rhs(A, 1.3))
-    t_sf = best_time(lambda: slow.rhs(A))
+    t_res = best_time(lambda: flow.rhs(A, 1.3), repeat=200)
+    t_sf = best_time(lambda: slow.rhs(A), repeat=200)
     return dict(name=name, value=t_res, baseline=t_sf, ratio=t_res / t_sf,
                 note=(f"{t_res * 1e6:.1f} us/eval ({flow.method}); SlowFlow.rhs {t_sf * 1e6:.1f} us "
                       f"({slow.method}); resonant/independent {t_res / t_sf:.2f}x"))

@@ -86,10 +86,11 @@ from . import _phase_average as pa
 from ._resonant_kernel import curve_fourier
 from ._validation import as_amplitudes, as_finite_scalar
 from .chain import AveragingValidityWarning, Chain
+from .critical import _check as check_chain_and_forcing
 from .critical import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
 from .forcing import HeavisideForcing, SignForcing
 from .simulate import modal_amplitudes, simulate
-from .slowflow import sign_average, sign_average_two_modes
+from .slowflow import SlowFlowTrajectory, sign_average, sign_average_two_modes
 
 METHODS = ("auto", "one_to_one", "general")
 #: Cap on right-hand-side evaluations per start of the locked-state search (a start
@@ -197,20 +198,13 @@ class LockedState:
 
 
 @dataclass
-class ResonantTrajectory:
+class ResonantTrajectory(SlowFlowTrajectory):
     """Result of :meth:`ResonantSlowFlow.integrate`: ``t``, amplitudes ``A`` (n, len(t)), ``psi``."""
 
-    t: np.ndarray
-    A: np.ndarray
     psi: np.ndarray
-    success: bool
-    message: str
 
     def to_frame(self):
-        import pandas as pd
-
-        df = pd.DataFrame(self.A.T, columns=[f"A{i + 1}" for i in range(self.A.shape[0])])
-        df.insert(0, "t", self.t)
+        df = super().to_frame()
         df["psi"] = self.psi
         return df
 
@@ -265,10 +259,7 @@ class ResonantSlowFlow:
 
     def __init__(self, chain: Chain, forcing, modes=(1, 2), ratio=(1, 1), detuning=None,
                  method: str = "auto"):
-        if not isinstance(chain, Chain):
-            raise ValueError("`chain` must be a saf_core.Chain")
-        if not isinstance(forcing, (SignForcing, HeavisideForcing)):
-            raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+        check_chain_and_forcing(chain, forcing)
         if method not in METHODS:
             raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
         self.chain = chain
@@ -869,10 +860,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
     >>> [(r.ratio, r.independent, r.resonant) for r in saf.near_resonances(ch, saf.SignForcing(0.02), widths=False)]
     [((1, 1), 'SS', 'US')]
     """
-    if not isinstance(chain, Chain):
-        raise ValueError("`chain` must be a saf_core.Chain")
-    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
-        raise ValueError("`forcing` must be SignForcing or HeavisideForcing")
+    check_chain_and_forcing(chain, forcing)
     if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)) or max_order < 1:
         raise ValueError(f"`max_order` must be a positive integer, got {max_order!r}")
     scan = LOCKING_SCAN if scan is None else as_finite_scalar(scan, "scan")
