@@ -2,7 +2,7 @@
 
 The averaging of eq. 2 (sign forcing) and eq. 12 (Heaviside forcing) treats every
 modal phase as independent and uniform.  When two modes ``i, j`` satisfy
-``r omega_j ~ p omega_i`` for small coprime integers ``p, r``, the combination
+``r omega_j ~ p omega_i`` for small coprime integers ``p, r``, the combination::
 
     psi = r theta_j - p theta_i
 
@@ -13,7 +13,7 @@ Derivation
 ----------
 With ``y_k = A_k cos(theta_k)``, ``ydot_k = -omega_k A_k sin(theta_k)`` and
 ``theta_k = omega_k t + phi_k``, variation of parameters applied to the modal equation
-``ydot_k' + beta omega_k^2 ydot_k + omega_k^2 y_k = Phi_nk f`` gives exactly
+``ydot_k' + beta omega_k^2 ydot_k + omega_k^2 y_k = Phi_nk f`` gives exactly::
 
     dA_k/dt = -(Phi_nk f - beta omega_k^2 ydot_k) sin(theta_k) / omega_k,
     A_k dphi_k/dt = -(Phi_nk f - beta omega_k^2 ydot_k) cos(theta_k) / omega_k.
@@ -22,7 +22,7 @@ The damping term averages to ``-d_k A_k`` (``d_k = beta omega_k^2/2``) in the fi
 and to zero in the second.  Both tip forces become functions of the phases: sign
 forcing ``f = -eps S`` with ``S = sign(sum_m b_m sin theta_m)``, ``b_m = Phi_nm omega_m A_m``;
 Heaviside forcing ``f = -eps H sum_m b_m sin theta_m`` with
-``H = H(x0 + sum_m Phi_nm A_m cos theta_m)``.  Writing ``c_k = eps Phi_nk / omega_k``,
+``H = H(x0 + sum_m Phi_nm A_m cos theta_m)``.  Writing ``c_k = eps Phi_nk / omega_k``::
 
     dA_k/dt = -d_k A_k + c_k G_k,        A_k dphi_k/dt = c_k C_k,
     sign:       G_k = <S sin theta_k>,                  C_k = <S cos theta_k>,
@@ -42,11 +42,11 @@ R sin(theta_i + chi)`` with ``R e^{i chi} = b_i + b_j e^{i psi}`` (sign forcing;
 Heaviside the same with ``Phi_n A`` in place of ``b`` and cosines).  The pair then acts
 like one mode of amplitude ``R`` whose average ``g = <S sin u>`` (``u = theta_i + chi``)
 is the independent-phase average of :mod:`saf_core.slowflow`, while ``<S cos u> = 0``,
-so that
+so that::
 
     G_i = cos(chi) g,   C_i = sin(chi) g,   G_j = cos(psi - chi) g,   C_j = sin(chi - psi) g.
 
-For ``n = 2`` this is ``g = 2/pi``: the whole resonant flow is elementary,
+For ``n = 2`` this is ``g = 2/pi``: the whole resonant flow is elementary::
 
     dA_i/dt = -d_i A_i + (2 c_i/pi) (b_i + b_j cos psi)/R,
     dA_j/dt = -d_j A_j + (2 c_j/pi) (b_j + b_i cos psi)/R,
@@ -100,7 +100,7 @@ MAX_EVALUATIONS = 120
 #: (general p:r path; one active outside mode gets a kink-split Gauss rule instead).
 OTHER_MODE_NODES = 48
 #: A unit-circle root of the switching polynomial is accepted within this distance
-#: of |z| = 1 (spurious extra cuts are harmless: interval signs come from midpoints).
+#: of ``|z| = 1`` (spurious extra cuts are harmless: interval signs come from midpoints).
 ROOT_CIRCLE_TOL = 1e-6
 #: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
 #: examined, and locking widths are searched below it.  Widths measured with
