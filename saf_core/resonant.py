@@ -77,18 +77,17 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import integrate, optimize
 
 from . import _phase_average as pa
 from ._resonant_kernel import curve_fourier
-from ._validation import as_amplitudes, as_finite_scalar
+from ._validation import as_amplitudes, as_finite_scalar, check_chain_forcing
 from .chain import AveragingValidityWarning, Chain
-from .critical import _check as check_chain_and_forcing
 from .critical import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
-from .forcing import HeavisideForcing, SignForcing
+from .forcing import HeavisideForcing
 from .simulate import modal_amplitudes, simulate
 from .slowflow import SlowFlowTrajectory, sign_average, sign_average_two_modes
 
@@ -259,7 +258,7 @@ class ResonantSlowFlow:
 
     def __init__(self, chain: Chain, forcing, modes=(1, 2), ratio=(1, 1), detuning=None,
                  method: str = "auto"):
-        check_chain_and_forcing(chain, forcing)
+        check_chain_forcing(chain, forcing)
         if method not in METHODS:
             raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
         self.chain = chain
@@ -860,7 +859,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
     >>> [(r.ratio, r.independent, r.resonant) for r in saf.near_resonances(ch, saf.SignForcing(0.02), widths=False)]
     [((1, 1), 'SS', 'US')]
     """
-    check_chain_and_forcing(chain, forcing)
+    check_chain_forcing(chain, forcing)
     if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)) or max_order < 1:
         raise ValueError(f"`max_order` must be a positive integer, got {max_order!r}")
     scan = LOCKING_SCAN if scan is None else as_finite_scalar(scan, "scan")
