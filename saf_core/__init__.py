@@ -8,17 +8,14 @@ plumbing (recorded values, static sliders) lives apart in :mod:`saf_core.book`.
 from .chain import AveragingValidityWarning, Chain
 from .forcing import HeavisideForcing, SignForcing
 from .slowflow import SlowFlow, SlowFlowTrajectory
+from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat, heaviside_sdof_rhs
 from .critical import (
     CriticalPoint,
     CriticalPoints,
     amplitude_bounds,
-    axial_amplitudes,
-    axial_eigenvalues,
     axial_points,
     axial_stability,
     find_critical_points,
-    heaviside_delta_hat,
-    heaviside_sdof_rhs,
     mixed_mode_ratio,
     mixed_points,
     out_of_plane_eigenvalue,

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validation import check_chain_forcing
+from ._model_checks import check_chain_forcing
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
 
@@ -134,7 +134,6 @@ def kernel_arrays(mu, V, Vinv, Xeq, gvec, geq, same, step, vnorm) -> KernelArray
 
 def _modal_region(ch: Chain):
     """Analytic eigen-decomposition of ``[[0, I], [-M^-1 K, -beta M^-1 K]]``."""
-    n = ch.n
     omega = ch.omega
     phi = ch.modes
     # Roots of mu^2 + beta*w^2 mu + w^2 = 0; complex sqrt also covers overdamped modes.

@@ -164,31 +164,6 @@ def as_amplitudes(value, n: int, name: str = "A") -> np.ndarray:
     return arr
 
 
-def check_chain(chain, name: str = "chain"):
-    """``chain`` must be a :class:`saf_core.Chain`."""
-    from .chain import Chain
-
-    if not isinstance(chain, Chain):
-        raise ArgumentTypeError(f"`{name}` must be a saf_core.Chain, got {type(chain).__name__}")
-    return chain
-
-
-def check_forcing(forcing, name: str = "forcing"):
-    """``forcing`` must be a :class:`~saf_core.SignForcing` or :class:`~saf_core.HeavisideForcing`."""
-    from .forcing import HeavisideForcing, SignForcing
-
-    if not isinstance(forcing, (SignForcing, HeavisideForcing)):
-        raise ArgumentTypeError(f"`{name}` must be a SignForcing or HeavisideForcing, "
-                        f"got {type(forcing).__name__}")
-    return forcing
-
-
-def check_chain_forcing(chain, forcing, chain_name: str = "chain"):
-    """Both checks above, in the order of the usual signature ``(chain, forcing)``."""
-    check_chain(chain, chain_name)
-    check_forcing(forcing)
-
-
 def snap_to_thresholds(values, thresholds, ulps: int = THRESHOLD_ULPS) -> np.ndarray:
     """``values`` with every entry within ``ulps`` ulps of one of ``thresholds``
     replaced by that threshold exactly (see the module's threshold convention).

@@ -23,10 +23,12 @@ from . import _kernel
 from ._executor import executor_for
 from ._switched import switched_system
 from ._validation import as_count as _as_count
-from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in, as_seed,
-                          check_chain_forcing)
+from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in,
+                          as_seed)
+from ._model_checks import check_chain_forcing
 from .chain import Chain
-from .critical import amplitude_bounds, axial_amplitudes
+from .axial import axial_amplitudes
+from .critical import amplitude_bounds
 from .forcing import SignForcing
 from .resonant import ResonantSlowFlow, near_resonances
 from .simulate import (SimulationResult, _as_state, default_max_switches, divergence_bounds,
@@ -211,7 +213,7 @@ class LimitCycleLabeller:
     """Maps a state, or a simulated run, to the single-mode limit cycle it sits on.
 
     Label ``k`` (1-based) when mode ``k`` has a predicted single-mode limit cycle of
-    amplitude ``A_k*`` (:func:`saf_core.critical.axial_amplitudes`), its modal
+    amplitude ``A_k*`` (:func:`saf_core.axial.axial_amplitudes`), its modal
     amplitude is within ``amp_rtol`` of ``A_k*``, every other mode is no larger than
     ``other_factor`` times its forced response to that cycle (:func:`forced_levels`)
     and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;

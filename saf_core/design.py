@@ -58,7 +58,6 @@ from . import _disk_cache, _modal, _validation, chain as _chain_module
 from ._validation import (as_choice, as_int, as_positive_scalar, as_positive_vector,
                           as_scalar_in, as_seed)
 from ._modal import modal_decomposition, stiffness_matrix
-from ._validation import as_positive_scalar, as_positive_vector
 from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
 
 #: Default bound on every mass ratio ``m_i/m_1`` and stiffness ratio ``k_i/k_1``.

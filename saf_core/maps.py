@@ -14,13 +14,9 @@ import numpy as np
 
 from ._validation import as_positive_vector, as_scalar_in
 from .chain import q_matrix_from_ratios
-from .critical import (
-    PLANE_LETTERS,
-    code_from_eigenvalues,
-    heaviside_axial_eigenvalue_ratios,
-    planar_saddle_eigenvalue_ratio,
-    sign_axial_eigenvalue_ratios,
-)
+from .axial import (code_from_eigenvalues, heaviside_axial_eigenvalue_ratios,
+                    sign_axial_eigenvalue_ratios)
+from .critical import PLANE_LETTERS, planar_saddle_eigenvalue_ratio
 
 
 def q_matrix_from_q(q) -> np.ndarray:

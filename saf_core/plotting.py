@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._validation import as_int
-from .critical import axial_amplitudes, axial_points, mixed_points
+from .axial import axial_amplitudes
+from .critical import axial_points, mixed_points
 
 
 def _spring(ax, x0, x1, y, coils=5, height=0.12, **kw):

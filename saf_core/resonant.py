@@ -84,9 +84,10 @@ from scipy import integrate, optimize
 
 from . import _phase_average as pa
 from ._resonant_kernel import curve_fourier
-from ._validation import as_amplitudes, as_finite_scalar, check_chain_forcing
+from ._validation import as_amplitudes, as_finite_scalar
+from ._model_checks import check_chain_forcing
 from .chain import AveragingValidityWarning, Chain
-from .critical import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
+from .axial import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
 from .forcing import HeavisideForcing
 from .simulate import modal_amplitudes, simulate
 from .slowflow import SlowFlowTrajectory, sign_average, sign_average_two_modes

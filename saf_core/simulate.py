@@ -17,8 +17,8 @@ import numpy as np
 from . import _kernel
 from ._switched import SwitchedSystem, evaluate_segments, switched_system
 from ._validation import (ArgumentTypeError, as_bool, as_finite_array, as_int,
-                          as_positive_scalar,
-                          check_chain, check_chain_forcing)
+                          as_positive_scalar)
+from ._model_checks import check_chain, check_chain_forcing
 from .chain import Chain
 from .forcing import forcing_scale
 

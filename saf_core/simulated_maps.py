@@ -53,7 +53,7 @@ import numpy as np
 
 from .basins import InitialConditions, basin_fractions, slowest_decay_time
 from .chain import Chain
-from .critical import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat, stability_code
+from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from .forcing import HeavisideForcing, SignForcing
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 
@@ -399,7 +399,7 @@ def prediction_boundaries(settings: MapSettings, n: int = 200) -> dict:
     ``q2 = 0.5`` and ``q2 = 0.5 q1``.  Heaviside forcing, eqs. 13-14: mode 2 at
     ``q~4 = pi/arccos(-delta^_2)`` and mode 4 at ``q~2 = pi/arccos(-delta^_4)``, with
     ``delta^`` the root of eq. 18 for that mode's ``q~``
-    (:func:`saf_core.critical.heaviside_delta_hat`).
+    (:func:`saf_core.axial.heaviside_delta_hat`).
 
     Examples
     --------

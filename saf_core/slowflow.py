@@ -30,7 +30,8 @@ from scipy import integrate, special
 from . import _bessel_average as ba
 from . import _phase_average as pa
 from ._validation import (as_amplitudes, as_choice, as_finite_array, as_finite_scalar,
-                          as_positive_scalar, as_scalar_in, check_chain_forcing)
+                          as_positive_scalar, as_scalar_in)
+from ._model_checks import check_chain_forcing
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
 
