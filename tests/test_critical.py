@@ -6,7 +6,8 @@ from hypothesis import strategies as st
 from scipy import optimize, special
 
 import saf_core as saf
-from saf_core.critical import heaviside_delta_hat, planar_saddle_eigenvalue_ratio
+from saf_core.axial import heaviside_delta_hat
+from saf_core.critical import planar_saddle_eigenvalue_ratio
 from saf_core.maps import stability_code_from_q, stability_code_from_q_tilde
 
 SIGN = saf.SignForcing(eps=0.02)
