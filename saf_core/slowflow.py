@@ -129,6 +129,8 @@ def general_path(a, heaviside: bool = False, x0: float = 0.0) -> str:
     active = a[a > 0]
     if active.size <= (1 if heaviside else 2):
         return "nested"
+    if heaviside and active.sum() <= abs(x0):
+        return "nested"  # the step never switches: no integral to do (and x0/max(a) may overflow)
     scale = active.max()
     active = active[active >= ba.TINY_RATIO * scale]  # the others enter to first order
     if active.size <= (1 if heaviside else 2):

@@ -205,3 +205,18 @@ def test_sdof_heaviside_jacobian_is_the_slope_of_eq_18(A):
     f = lambda a: saf.heaviside_sdof_rhs(a, omega=1.0, beta=beta, q_tilde=eps / beta, x0=x0)
     h = 1e-6 * A
     assert sf.jacobian([A])[0, 0] == pytest.approx((f(A + h) - f(A - h)) / (2 * h), rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.parametrize("x0", [0.03, -0.03])
+@pytest.mark.parametrize("A_scale", [1e-310, 1e-200, 1e-3])
+def test_heaviside_amplitudes_below_the_offset_follow_the_linear_branch_of_eq_18(x0, A_scale):
+    # all |x_n| < |x0|: the step is always on (x0 > 0) or always off (x0 < 0), so every
+    # mode follows the A < x0 branch of eq. 18: dA/dt = (beta omega^2 A / 2)(-1 + q~ H(x0))
+    ch = saf.Chain([1.0, 0.6, 0.3, 0.1], [1.0, 0.8, 0.5, 0.3], beta=0.02)
+    forcing = saf.HeavisideForcing(0.05, x0)
+    A = A_scale * np.array([1.0, 2.0, 0.5, 1.5])
+    expected = ch.decay_rates * A * (-1 + (ch.q_tilde(0.05) if x0 > 0 else 0.0))
+    with np.errstate(over="raise", divide="raise", invalid="raise"):  # underflow is harmless
+        assert general_path(np.abs(A * ch.tip), heaviside=True, x0=x0) == "nested"
+        got = saf.SlowFlow(ch, forcing).rhs(A)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)
