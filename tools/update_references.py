@@ -5,8 +5,10 @@ Run ``python tools/build_book.py --fidelity ci --no-html`` (or ``make book``) fi
 the references are what ``make test`` holds the notebooks to.
 
 Each reference keeps the record's kind and tolerance.  Where a record states the paper's
-value (``paper=...``) the reference value *is* the paper's value, so the test checks the
-computation against the paper rather than against an earlier run.
+value (``paper="<id>"``, an id of ``book/data/paper_values.csv``) the reference value *is*
+the paper's value and keeps that id, so the test checks the computation against the paper
+rather than against an earlier run; ``make test`` also checks that every such reference
+holds exactly the table's value.
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ def reference_from(entries: dict) -> dict:
         if "paper" in entry:
             ref["value"] = entry["paper"]
             ref["source"] = "paper"
+            ref["paper_id"] = entry["paper_id"]
             if ref.get("kind") == "stat":
                 ref["stderr"] = 0.0
         else:

@@ -12,6 +12,11 @@ Each notebook of the book calls :func:`record` for the quantities it reproduces
 :func:`compare_records` checks a fresh set of records against reference records
 (the book's tests keep those under ``tests/notebook_references/``).
 
+The values the paper states are kept once, in ``book/data/paper_values.csv`` (id, paper
+item, readable name, value as JSON, the words of the paper it stands in); see
+:func:`paper_values`.  A record claims one of them with ``paper="<id>"``: the value is
+taken from that table, never typed into a notebook, and an id the table lacks is an error.
+
 Kinds of tolerance
 ------------------
 ``"exact"``
@@ -37,6 +42,50 @@ import numpy as np
 
 #: Environment variable naming the JSON file that :func:`record` appends to.
 RECORDS_ENV = "SAF_BOOK_RECORDS"
+
+#: Environment variable naming another paper-values table (default: the book's).
+PAPER_VALUES_ENV = "SAF_BOOK_PAPER_VALUES"
+PAPER_VALUES = Path(__file__).resolve().parents[2] / "book" / "data" / "paper_values.csv"
+PAPER_COLUMNS = ("id", "item", "name", "value", "stands_in")
+
+
+def paper_values(path=None) -> dict[str, dict]:
+    """The values the paper states: ``{id: {"item", "name", "value", "stands_in"}}``.
+
+    Read from ``path``, else ``$SAF_BOOK_PAPER_VALUES``, else ``book/data/paper_values.csv``
+    of this checkout.  ``value`` is parsed from JSON (a number, string, bool or list).
+
+    Examples
+    --------
+    >>> from saf_core.book.records import paper_values
+    >>> paper_values()["fig10_q_tilde"]["value"]
+    1.67
+    >>> paper_values()["fig6_code_SUU"]["item"]
+    'Fig 6'
+    """
+    import csv
+
+    path = Path(path or os.environ.get(PAPER_VALUES_ENV) or PAPER_VALUES)
+    if not path.is_file():
+        raise ValueError(f"paper-values table not found: {path}")
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != PAPER_COLUMNS:
+            raise ValueError(f"{path}: columns must be {PAPER_COLUMNS}, got {reader.fieldnames}")
+        table = {}
+        for row in reader:
+            pid = row["id"]
+            if not pid or pid in table:
+                raise ValueError(f"{path}: empty or repeated id {pid!r}")
+            try:
+                value = json.loads(row["value"])
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path}: value of {pid!r} is not JSON: {row['value']!r}") from exc
+            if not row["stands_in"].strip():
+                raise ValueError(f"{path}: {pid!r} does not say which words of the paper it stands in")
+            table[pid] = {"item": row["item"], "name": row["name"], "value": value,
+                          "stands_in": row["stands_in"]}
+    return table
 
 KINDS = ("exact", "abs", "rel", "stat")
 
@@ -84,8 +133,10 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
     item : str
         The paper item it reproduces ("Table 1", "Fig 2", "Eq 8", ...), for the
         book's reproduction-status page.
-    paper : optional
-        The value the paper states for it, if it states one.
+    paper : str, optional
+        Id of the value the paper states for it, in the paper-values table (see
+        :func:`paper_values`); the record keeps that id and the table's value.  Only for
+        values, codes and claims that stand in the paper: never for the book's own checks.
     check : bool
         ``False`` for values shown in the prose but not held to a reference (e.g. numbers
         that depend on which of many admissible chains the inverse design returns).
@@ -105,7 +156,7 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
     >>> from saf_core.book.records import record, RECORDS_ENV
     >>> path = os.path.join(tempfile.mkdtemp(), "nb.json")
     >>> os.environ[RECORDS_ENV] = path
-    >>> record("code", "SSU")
+    >>> record("code", "SSU", item="Fig 6", paper="fig6_code_SSU")
     'SSU'
     >>> record("A1", 0.0637, kind="rel", tol=1e-9)
     0.0637
@@ -122,6 +173,13 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
             raise ValueError(f"`tol` must be a non-negative number for kind {kind!r}")
     if kind == "stat" and (stderr is None or n is None or int(n) < 1):
         raise ValueError("`stderr` and a positive `n` are required for kind 'stat'")
+    if paper is not None:
+        if not isinstance(paper, str):
+            raise TypeError("`paper` must be the id of a row of the paper-values table, "
+                            f"got {type(paper).__name__}")
+        table = paper_values()
+        if paper not in table:
+            raise ValueError(f"`paper` id {paper!r} is not in the paper-values table")
     entry = {"value": _plain(value), "kind": kind}
     if tol is not None:
         entry["tol"] = float(tol)
@@ -132,7 +190,8 @@ def record(name: str, value, *, kind: str = "exact", tol: float | None = None,
     if item:
         entry["item"] = str(item)
     if paper is not None:
-        entry["paper"] = _plain(paper)
+        entry["paper"] = table[paper]["value"]
+        entry["paper_id"] = paper
     if not check:
         entry["check"] = False
     if note:
@@ -232,30 +291,82 @@ def load_records(directory) -> dict[str, dict]:
     return {p.stem: json.loads(p.read_text()) for p in sorted(directory.glob("*.json"))}
 
 
+def paper_claim_problems(records: dict[str, dict], table: dict | None = None) -> list[str]:
+    """Records that claim a paper value the paper-values table does not hold.
+
+    ``records`` is ``{notebook: {name: entry}}`` (as :func:`load_records` returns) or
+    the references of ``tests/notebook_references``; an entry claims a paper value when
+    it has ``paper`` or ``source == "paper"``.  The claim must name a table id
+    (``paper_id``) and carry exactly the table's value.
+
+    Examples
+    --------
+    >>> from saf_core.book.records import paper_claim_problems
+    >>> paper_claim_problems({"nb": {"q": {"value": 1.67, "paper": 1.67, "paper_id": "fig10_q_tilde"}}})
+    []
+    >>> paper_claim_problems({"nb": {"x": {"value": 4, "paper": 4}}})
+    ['nb/x: claims paper value 4 without a paper-values id']
+    """
+    table = paper_values() if table is None else table
+    problems = []
+    for page, entries in sorted(records.items()):
+        for name, entry in sorted(entries.items()):
+            claimed = entry.get("paper", entry["value"] if entry.get("source") == "paper" else None)
+            if "paper" not in entry and entry.get("source") != "paper":
+                continue
+            pid = entry.get("paper_id")
+            if pid is None:
+                problems.append(f"{page}/{name}: claims paper value {claimed!r} without a paper-values id")
+            elif pid not in table:
+                problems.append(f"{page}/{name}: paper id {pid!r} is not in the paper-values table")
+            elif claimed != table[pid]["value"]:
+                problems.append(f"{page}/{name}: claims {claimed!r} but the table states "
+                                f"{table[pid]['value']!r} for {pid!r}")
+    return problems
+
+
 def records_frame(directory):
     """Records that name a paper item, one row each, as a pandas DataFrame.
 
-    Columns: ``item``, ``page``, ``quantity``, ``paper`` (value stated by the paper or
-    empty), ``computed`` and ``agrees`` (computed within the record's own tolerance of
-    the paper value; empty where the paper states none).
+    Columns: ``item``, ``page``, ``quantity`` (record name), ``paper_id`` (row of the
+    paper-values table, or empty), ``paper`` (value stated by the paper or empty),
+    ``computed``, ``difference`` (computed minus paper for numbers, else empty) and
+    ``agrees`` (computed within the record's own tolerance of the paper value; empty
+    where the paper states none).
     """
     import pandas as pd
 
+    columns = ["item", "page", "quantity", "paper_id", "paper", "computed", "difference", "agrees"]
     rows = []
     for page, entries in load_records(directory).items():
         for name, entry in entries.items():
             if not entry.get("item"):
                 continue
-            agrees = ""
+            agrees, difference = "", ""
             if "paper" in entry:
                 ref = dict(entry, value=entry["paper"])
                 if entry.get("kind") == "stat":
                     ref["stderr"] = 0.0
                 agrees = "yes" if compare_entry(entry, ref) is None else "no"
+                difference = _difference(entry["value"], entry["paper"])
             rows.append({"item": entry["item"], "page": page, "quantity": name,
+                         "paper_id": entry.get("paper_id", ""),
                          "paper": _show(entry.get("paper", "")), "computed": _show(entry["value"]),
-                         "agrees": agrees})
-    return pd.DataFrame(rows, columns=["item", "page", "quantity", "paper", "computed", "agrees"])
+                         "difference": difference, "agrees": agrees})
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _difference(value, paper) -> str:
+    """Computed minus paper, shown, for numbers and lists of numbers; empty otherwise."""
+    def number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    if number(value) and number(paper):
+        return f"{value - paper:.2g}"
+    if (isinstance(value, list) and isinstance(paper, list) and len(value) == len(paper)
+            and all(number(v) and number(p) for v, p in zip(value, paper))):
+        return f"max {max(abs(v - p) for v, p in zip(value, paper)):.2g}"
+    return ""
 
 
 def _show(value) -> str:
