@@ -14,7 +14,7 @@ import re
 import pytest
 
 from _book_build import REFERENCES, build_book, chapter_notebooks
-from saf_core.book.records import compare_entry, compare_records, load_records
+from saf_core.book.records import compare_entry, compare_records, load_records, paper_claim_problems
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +62,14 @@ def test_notebook_matches_references(book, stem):
     assert ref_file.exists(), f"no reference values for {stem}: run tools/update_references.py"
     problems = compare_records(computed, json.loads(ref_file.read_text()))
     assert problems == []
+
+
+def test_built_records_claim_only_table_values(book):
+    # Every record that states a paper value names a row of book/data/paper_values.csv and
+    # carries exactly that row's value (see tests/test_paper_values.py for the static scan).
+    records = load_records(book.records)
+    assert any("paper_id" in e for entries in records.values() for e in entries.values())
+    assert paper_claim_problems(records) == []
 
 
 def test_compare_detects_each_kind_of_difference():

@@ -24,12 +24,13 @@ def records_file(tmp_path, monkeypatch):
 
 
 def test_record_writes_plain_json(records_file):
-    record("code", "SSU", item="Table 1", paper="SSU")
+    record("code", "SSU", item="Fig 6", paper="fig6_code_SSU")
     record("amps", np.array([0.5, np.nan, np.float64(2.0)]), kind="rel", tol=1e-9)
     record("frac", [0.25, 0.75], kind="stat", tol=4, stderr=np.array([0.1, 0.1]), n=20)
     record("shown", 3, check=False)
     data = json.loads(records_file.read_text())
-    assert data["code"] == {"value": "SSU", "kind": "exact", "item": "Table 1", "paper": "SSU"}
+    assert data["code"] == {"value": "SSU", "kind": "exact", "item": "Fig 6", "paper": "SSU",
+                            "paper_id": "fig6_code_SSU"}
     assert data["amps"]["value"] == [0.5, None, 2.0] and data["amps"]["tol"] == 1e-9
     assert data["frac"]["stderr"] == [0.1, 0.1] and data["frac"]["n"] == 20
     assert data["shown"]["check"] is False
@@ -64,12 +65,13 @@ def test_compare_handles_missing_and_undefined_entries():
 
 
 def test_records_frame_compares_with_paper(records_file):
-    record("good", 1.0000001, kind="rel", tol=1e-6, item="Eq 8", paper=1.0)
-    record("bad", 1.1, kind="rel", tol=1e-6, item="Eq 8", paper=1.0)
+    record("good", 1.6700001, kind="rel", tol=1e-6, item="Fig 10", paper="fig10_q_tilde")
+    record("bad", 1.7, kind="rel", tol=1e-6, item="Fig 10", paper="fig10_q_tilde")
     record("unstated", 2.0, kind="rel", tol=1e-6, item="Fig 2")
     record("untagged", 3.0, kind="rel", tol=1e-6)
     frame = records_frame(records_file.parent).set_index("quantity")
     assert frame.loc["good", "agrees"] == "yes" and frame.loc["bad", "agrees"] == "no"
+    assert frame.loc["bad", "difference"] == "0.03" and frame.loc["bad", "paper_id"] == "fig10_q_tilde"
     assert frame.loc["unstated", "agrees"] == "" and "untagged" not in frame.index
 
 
