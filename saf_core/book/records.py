@@ -356,6 +356,68 @@ def records_frame(directory):
     return pd.DataFrame(rows, columns=columns)
 
 
+def paper_status(records: dict[str, dict], table: dict | None = None):
+    """One row per value of the paper-values table, next to the records that claim it.
+
+    ``records`` is ``{notebook: {name: entry}}`` (:func:`load_records`).  Columns: ``id``,
+    ``item``, ``name``, ``stands_in``, ``paper`` (shown), ``computed`` (the claiming
+    records' values, shown, distinct ones joined by "; "), ``difference`` (computed minus
+    paper where both are numbers, the largest over the records), ``agrees`` (``"yes"``,
+    ``"no"``, ``"k of n"``, or empty when no record claims the value), ``pages`` (notebooks
+    of the claiming records) and ``quantities`` (their record names).  Rows keep the
+    table's order, which follows the paper.
+
+    Examples
+    --------
+    >>> from saf_core.book.records import paper_status
+    >>> recs = {"nb": {"q": {"value": 1.67, "kind": "rel", "tol": 1e-9,
+    ...                      "paper": 1.67, "paper_id": "fig10_q_tilde"}}}
+    >>> row = paper_status(recs).set_index("id").loc["fig10_q_tilde"]
+    >>> row["computed"], row["agrees"], row["pages"]
+    ('1.67', 'yes', 'nb')
+    """
+    import pandas as pd
+
+    table = paper_values() if table is None else table
+    claims: dict[str, list] = {pid: [] for pid in table}
+    for page, entries in records.items():
+        for name, entry in entries.items():
+            if entry.get("paper_id") in claims:
+                claims[entry["paper_id"]].append((page, name, entry))
+    rows = []
+    for pid, row in table.items():
+        found = claims[pid]
+        shown = list(dict.fromkeys(_show(e["value"]) for _, _, e in found))
+        verdicts = []
+        diffs = []
+        for _, _, entry in found:
+            ref = dict(entry, value=row["value"])
+            if entry.get("kind") == "stat":
+                ref["stderr"] = 0.0
+            verdicts.append(compare_entry(entry, ref) is None)
+            diffs.append(_difference(entry["value"], row["value"]))
+        if not verdicts:
+            agrees = ""
+        elif all(verdicts):
+            agrees = "yes"
+        elif not any(verdicts):
+            agrees = "no"
+        else:
+            agrees = f"{sum(verdicts)} of {len(verdicts)}"
+        diffs = [d for d in diffs if d]
+        rows.append({"id": pid, "item": row["item"], "name": row["name"],
+                     "stands_in": row["stands_in"], "paper": _show(row["value"]),
+                     "computed": "; ".join(shown), "difference": max(diffs, key=_magnitude) if diffs else "",
+                     "agrees": agrees, "pages": ", ".join(dict.fromkeys(p for p, _, _ in found)),
+                     "quantities": ", ".join(n for _, n, _ in found)})
+    return pd.DataFrame(rows, columns=["id", "item", "name", "stands_in", "paper", "computed",
+                                       "difference", "agrees", "pages", "quantities"])
+
+
+def _magnitude(shown: str) -> float:
+    return abs(float(shown.split()[-1]))
+
+
 def _difference(value, paper) -> str:
     """Computed minus paper, shown, for numbers and lists of numbers; empty otherwise."""
     def number(v):
