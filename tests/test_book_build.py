@@ -14,7 +14,8 @@ import re
 import pytest
 
 from _book_build import REFERENCES, build_book, chapter_notebooks
-from saf_core.book.records import compare_entry, compare_records, load_records, paper_claim_problems
+from saf_core.book.records import (compare_entry, compare_records, load_records, paper_claim_problems,
+                                   paper_values)
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +71,26 @@ def test_built_records_claim_only_table_values(book):
     records = load_records(book.records)
     assert any("paper_id" in e for entries in records.values() for e in entries.values())
     assert paper_claim_problems(records) == []
+
+
+def test_status_page_parts_and_paper_rows(book):
+    # The status page: (a) paper values, (b) differences, (c) beyond, (d) self-checks, in
+    # that order; (a) shows every claimed paper value by its readable name, not record keys.
+    from html import escape
+
+    page = next(p for p in book.pages() if p.name == "reproduction_status.html").read_text()
+    starts = [page.index(f'id="status-{part}"') for part in ("paper", "differ", "beyond", "self")]
+    assert starts == sorted(starts)
+    part_a, part_b = page[starts[0]:starts[1]], page[starts[1]:starts[2]]
+    table = paper_values()
+    claimed = {e["paper_id"] for entries in load_records(book.records).values()
+               for e in entries.values() if "paper_id" in e}
+    assert claimed
+    for pid in claimed:
+        assert escape(table[pid]["name"], quote=False) in part_a, pid
+    assert "fig6_only_stable_modes" not in part_a and "appB_code" not in part_a
+    # the sign changes of eq 9 along q1 = 1.14 computed on the page
+    assert re.search(r"0\.8\d\d", part_b) and re.search(r"1\.36\d", part_b)
 
 
 def test_compare_detects_each_kind_of_difference():
