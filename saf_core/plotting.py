@@ -163,17 +163,21 @@ def plot_basin_fractions(ax, fractions: dict, stderr: dict | None = None, *, n_m
     title : str
     """
     labels = list(range(1, n_modes + 1)) + [0]
-    names = [f"mode {k}" for k in range(1, n_modes + 1)] + ["other"]
+    # short tick labels (the axis says "mode") so five or six bars fit a narrow panel
+    names = [str(k) for k in range(1, n_modes + 1)] + ["other"]
     if fractions.get(-1, 0):
         labels.append(-1)
-        names.append("diverged")
+        names.append("div.")
     heights = [100 * float(fractions.get(k, 0.0)) for k in labels]
     errs = None if stderr is None else [100 * float(stderr.get(k, 0.0)) for k in labels]
     colors = [f"C{k - 1}" if k > 0 else "0.6" for k in labels]
     ax.bar(names, heights, yerr=errs, color=colors, capsize=3)
-    for x, h in enumerate(heights):
-        ax.text(x, h + 2, f"{h:.0f}%", ha="center", fontsize=8)
-    ax.set_ylim(0, 112)
+    tops = heights if errs is None else [h + e for h, e in zip(heights, errs)]
+    for x, (h, top) in enumerate(zip(heights, tops)):
+        # above the error bar, so the label never sits under it
+        ax.text(x, top + 2, f"{h:.0f}%", ha="center", fontsize=9)
+    ax.set_ylim(0, max(118, max(tops) + 14))
+    ax.set_xlabel("limit cycle of mode")
     ax.set_ylabel("initial conditions (%)")
     if title:
         ax.set_title(title, fontsize=10)
@@ -358,7 +362,7 @@ def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("
                         fontsize=8, bbox=dict(fc="white", alpha=0.6, lw=0))
     if legend:
         ax.legend(handles=[Patch(color=col, label=c or "none") for c, col in zip(order, cols)],
-                  fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+                  fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     ax.set_xlabel(f"${names[0]}$")
     ax.set_ylabel(f"${names[1]}$")
     return order
