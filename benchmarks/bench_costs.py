@@ -8,7 +8,7 @@ Rows (``python -m benchmarks bench_costs``):
   1000-time-unit 2-DOF run that the reuse saves.
 * first basin result in a fresh process: with an empty numba cache (compilation)
   against the same after ``tools/warm_cache.py`` (what ``make install`` runs).
-* ``Chain.from_q`` in a fresh process: a new design against a hit of the disk cache.
+* ``design_for_q`` in a fresh process: a new design against a hit of the disk cache.
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ _FIRST_DESIGN = """
 import time
 import saf_core as saf
 t0 = time.perf_counter()
-saf.Chain.from_q([1.14, 1.19], beta=0.02)
+saf.design_for_q([1.14, 1.19], beta=0.02)
 print(time.perf_counter() - t0)
 """
 
@@ -112,7 +112,7 @@ def _design_row():
     with tempfile.TemporaryDirectory() as cache:
         cold = _run(_FIRST_DESIGN, SAF_CACHE_DIR=cache)
         hit = _run(_FIRST_DESIGN, SAF_CACHE_DIR=cache)
-    return dict(name="Chain.from_q, fresh process, new vs disk cache", value=hit,
+    return dict(name="design_for_q, fresh process, new vs disk cache", value=hit,
                 baseline=cold, ratio=cold / hit,
                 note=f"{cold:.2f} s designed, {hit * 1e3:.1f} ms from the disk cache "
                      "(q = (1.14, 1.19))")

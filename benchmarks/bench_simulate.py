@@ -76,7 +76,7 @@ def _trajectory_rows():
     cases = {
         "2-DOF": (saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02),
                   [0.1, 0.05, 0.0, 0.2]),
-        "3-DOF": (saf.Chain.from_q((1.14, 1.19), beta=0.02), [0.1, 0.05, 0.0, 0.0, 0.2, 0.1]),
+        "3-DOF": (saf.design_for_q((1.14, 1.19), beta=0.02), [0.1, 0.05, 0.0, 0.0, 0.2, 0.1]),
     }
     forcing = saf.SignForcing(0.02)
     T = 1000.0
@@ -126,7 +126,7 @@ def _jit_row():
 
 
 def _basin_row():
-    ch = saf.Chain.from_q((1.14, 1.19), beta=0.02)
+    ch = saf.design_for_q((1.14, 1.19), beta=0.02)
     F = saf.SignForcing(0.02)
     saf.basin_fractions(ch, F, n_ics=4, progress=False, t_max=1.0)     # warm up
     t0 = time.perf_counter()

@@ -168,7 +168,7 @@ class Chain:
         """``q_ij = (Phi_nj*omega_i / (Phi_ni*omega_j))**2``; ``q_ij < 2`` keeps mode ``j``
         from growing at the sign-forcing limit cycle of mode ``i`` (eqs. 6-7).
 
-        A chain designed for ``q`` (:meth:`from_q`) reports the targets it was designed
+        A chain designed for ``q`` (:func:`saf_core.design_for_q`) reports the targets it was designed
         for (met to 1e-10 by its modal data), so that its stability is decided exactly
         as from the ``q`` values themselves, on any machine and thread count.
         """
@@ -185,7 +185,7 @@ class Chain:
     def q_tilde(self, eps: float) -> np.ndarray:
         """Heaviside-forcing ratios ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3).
 
-        A chain designed for ``q~`` at this ``eps`` (:meth:`from_q_tilde`) reports its
+        A chain designed for ``q~`` at this ``eps`` (:func:`saf_core.design_for_q_tilde`) reports its
         prescribed entries as the targets (met to 1e-10), free entries as computed.
         """
         eps = as_positive_scalar(eps, "eps")
@@ -233,18 +233,3 @@ class Chain:
         """Physical coordinates ``x = Phi y`` and velocities from modal ones (shape (n, ...))."""
         return (np.tensordot(self._modes, np.asarray(y, float), 1),
                 np.tensordot(self._modes, np.asarray(ydot, float), 1))
-
-    # -- inverse design (implemented in saf_core.design) --------------------------
-    @classmethod
-    def from_q(cls, q, *, beta: float, **options) -> "Chain":
-        """Chain whose ``q`` values equal the targets; see :func:`saf_core.design.design_for_q`."""
-        from .design import design_for_q
-
-        return design_for_q(q, beta=beta, **options)
-
-    @classmethod
-    def from_q_tilde(cls, q_tilde, *, eps: float, beta: float, **options) -> "Chain":
-        """Chain whose ``q~`` values equal the targets; see :func:`saf_core.design.design_for_q_tilde`."""
-        from .design import design_for_q_tilde
-
-        return design_for_q_tilde(q_tilde, eps=eps, beta=beta, **options)

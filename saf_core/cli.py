@@ -121,9 +121,9 @@ def _make_chain(args, forcing=None):
         return saf.Chain(masses=args.masses, stiffnesses=args.stiffnesses, beta=args.beta)
     options = _design_options(args)
     if args.q:
-        return saf.Chain.from_q(args.q, beta=args.beta, **options)
+        return saf.design_for_q(args.q, beta=args.beta, **options)
     eps = forcing.eps if forcing is not None else (0.05 if args.eps is None else args.eps)
-    return saf.Chain.from_q_tilde(args.q_tilde, eps=eps, beta=args.beta, **options)
+    return saf.design_for_q_tilde(args.q_tilde, eps=eps, beta=args.beta, **options)
 
 
 def _design_options(args):

@@ -585,7 +585,6 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     See Also
     --------
     design_for_q_tilde : the Heaviside-forcing counterpart.
-    Chain.from_q : the same function as a constructor.
 
     Examples
     --------
@@ -600,7 +599,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
 
     A 3-DOF point of Fig. 6 with the fundamental frequency set to 1:
 
-    >>> ch = saf.Chain.from_q([1.067, 0.422], beta=0.02, omega1=1.0)
+    >>> ch = saf.design_for_q([1.067, 0.422], beta=0.02, omega1=1.0)
     >>> ch.q.round(10).tolist(), round(float(ch.omega[0]), 12)
     ([1.067, 0.422], 1.0)
     """
@@ -734,7 +733,6 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     See Also
     --------
     design_for_q : the sign-forcing counterpart.
-    Chain.from_q_tilde : the same function as a constructor.
 
     Examples
     --------

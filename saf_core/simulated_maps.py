@@ -5,7 +5,7 @@ The paper predicts which single-mode limit cycles are stable from the slow flow
 Table 3 with eqs. 13-14 and Fig. 8(d) for Heaviside forcing in the ``(q~2, q~4)``
 plane of a 4-DOF chain with ``q~1, q~3 < 1``) and checks it by simulation at a few
 points.  Here every cell of a grid gets a chain designed for its centre
-(:meth:`saf_core.chain.Chain.from_q` / :meth:`saf_core.chain.Chain.from_q_tilde`) and a basin study by exact
+(:func:`saf_core.design_for_q` / :func:`saf_core.design_for_q_tilde`) and a basin study by exact
 simulation (:func:`saf_core.basins.basin_fractions`); the cells run through
 :func:`saf_core.sweeps.sweep`, so a map is resumable and runs on a process pool or a
 dask cluster.
@@ -130,7 +130,7 @@ class MapCellStudy:
     --------
     >>> import saf_core as saf
     >>> from saf_core.simulated_maps import MapCellStudy
-    >>> ch = saf.Chain.from_q([1.0, 1.5], beta=0.02)
+    >>> ch = saf.design_for_q([1.0, 1.5], beta=0.02)
     >>> row = MapCellStudy(n_ics=6)(ch, saf.SignForcing(0.02))
     >>> row["predicted"], row["code"]
     ('1,2,3', 'SSS')

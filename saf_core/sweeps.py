@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .basins import basin_fractions
-from .chain import Chain
+from .design import design_for_q, design_for_q_tilde
 from .critical import stability_code
 from .forcing import HeavisideForcing, SignForcing
 
@@ -43,14 +43,13 @@ RESERVED_COLUMNS = ("error",)
 MAX_MASSES = 12
 
 
-def _design_options(options, design_name):
-    """``options`` must be keyword arguments the design function accepts."""
-    from . import design
-
+def _design_options(options, design):
+    """``options`` must be keyword arguments the design function ``design`` accepts."""
+    design_name = design.__name__
     if not isinstance(options, Mapping):
         raise ArgumentTypeError(f"`design` must be a dict of {design_name} options, "
                                 f"got {options!r}")
-    accepted = set(inspect.signature(getattr(design, design_name)).parameters) - {
+    accepted = set(inspect.signature(design).parameters) - {
         "q", "q_tilde", "beta", "eps"}
     unknown = sorted(set(options) - accepted)
     if unknown:
@@ -62,7 +61,7 @@ def _design_options(options, design_name):
 # -- builders ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class ChainFromQ:
-    """Build ``(Chain.from_q(point, beta), SignForcing(eps))`` for a point ``(q1, .., q_{n-1})``.
+    """Build ``(design_for_q(point, beta), SignForcing(eps))`` for a point ``(q1, .., q_{n-1})``.
 
     ``design`` holds extra keyword arguments of :func:`saf_core.design.design_for_q`.
 
@@ -81,7 +80,7 @@ class ChainFromQ:
     def __post_init__(self):
         object.__setattr__(self, "beta", as_positive_scalar(self.beta, "beta"))
         object.__setattr__(self, "eps", as_positive_scalar(self.eps, "eps"))
-        object.__setattr__(self, "design", _design_options(self.design, "design_for_q"))
+        object.__setattr__(self, "design", _design_options(self.design, design_for_q))
 
     def names(self, k):
         return tuple(f"q{i + 1}" for i in range(k))
@@ -91,7 +90,7 @@ class ChainFromQ:
         as_positive_vector(point, "q")
 
     def __call__(self, point):
-        return Chain.from_q(tuple(point), beta=self.beta, **self.design), SignForcing(self.eps)
+        return design_for_q(tuple(point), beta=self.beta, **self.design), SignForcing(self.eps)
 
 
 @dataclass(frozen=True)
@@ -121,7 +120,7 @@ class ChainFromQTilde:
         object.__setattr__(self, "eps", as_positive_scalar(self.eps, "eps"))
         object.__setattr__(self, "beta", as_positive_scalar(self.beta, "beta"))
         object.__setattr__(self, "x0", as_finite_scalar(self.x0, "x0"))
-        object.__setattr__(self, "design", _design_options(self.design, "design_for_q_tilde"))
+        object.__setattr__(self, "design", _design_options(self.design, design_for_q_tilde))
 
     def names(self, k):
         return tuple(f"qt{m}" for m in self.modes)
@@ -137,7 +136,7 @@ class ChainFromQTilde:
         targets = [None] * self.n
         for m, value in zip(self.modes, point):
             targets[m - 1] = value
-        ch = Chain.from_q_tilde(targets, eps=self.eps, beta=self.beta, **self.design)
+        ch = design_for_q_tilde(targets, eps=self.eps, beta=self.beta, **self.design)
         return ch, HeavisideForcing(self.eps, self.x0)
 
 

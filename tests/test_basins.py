@@ -24,7 +24,7 @@ def chain_for_q(q):
     wider one admits a chain."""
     for tol in (0.2, 0.15, 0.1):
         try:
-            return saf.Chain.from_q(q, beta=BETA, resonance_tol=tol)
+            return saf.design_for_q(q, beta=BETA, resonance_tol=tol)
         except saf.DesignError:
             continue
     raise AssertionError(f"no chain for q = {q}")
@@ -32,7 +32,7 @@ def chain_for_q(q):
 
 @functools.lru_cache(maxsize=None)
 def chain_for_q_tilde(q2, q4, eps=0.05):
-    return saf.Chain.from_q_tilde([None, q2, None, q4], eps=eps, beta=BETA)
+    return saf.design_for_q_tilde([None, q2, None, q4], eps=eps, beta=BETA)
 
 
 def near_axis(ch, forcing, k, n=6, seed=0, other=0.05):

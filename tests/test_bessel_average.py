@@ -151,7 +151,7 @@ def test_slow_flow_jacobian_with_signs_and_a_zero_amplitude(n, forcing):
 
 
 def test_zero_amplitude_slope_is_the_out_of_plane_eigenvalue_of_eq_9():
-    ch = saf.Chain.from_q([1.14, 1.19], beta=0.02)
+    ch = saf.design_for_q([1.14, 1.19], beta=0.02)
     for point in saf.mixed_points(ch, SIGN, modes=(1, 2)):
         J = saf.SlowFlow(ch, SIGN).jacobian(point.amplitudes)
         assert J[2, 2] == pytest.approx(saf.critical.out_of_plane_eigenvalue(ch, SIGN, point.amplitudes, 3),

@@ -131,7 +131,7 @@ def test_odd_harmonic_resonance_detection():
 
 
 def test_even_harmonics_are_flagged_only_when_asked():
-    ch = saf.Chain.from_q_tilde([0.5, 1.5], eps=0.05, beta=0.02, resonance_tol=0.02)
+    ch = saf.design_for_q_tilde([0.5, 1.5], eps=0.05, beta=0.02, resonance_tol=0.02)
     ratio = ch.omega[1] / ch.omega[0]
     k = int(round(ratio))
     tol = abs(ratio / k - 1) * 1.01

@@ -41,7 +41,7 @@ def test_some_axial_cycle_is_always_stable_under_sign_forcing(n, seed):
 
 @pytest.mark.parametrize("q, both_stable", [(0.49, False), (0.51, True), (1.99, True), (2.01, False)])
 def test_eq_8_bistability_window_on_both_sides(q, both_stable):
-    ch = saf.Chain.from_q([q], beta=BETA)
+    ch = saf.design_for_q([q], beta=BETA)
     sf = saf.SlowFlow(ch, SIGN)
     stable = [np.all(fd_eigenvalues(sf, p.amplitudes) < 0) for p in saf.axial_points(ch, SIGN)]
     assert all(stable) == both_stable
@@ -58,7 +58,7 @@ TABLE_1 = [  # (q1, q2), code; each boundary of Table 1 crossed at +-0.01
 
 @pytest.mark.parametrize("q, code", TABLE_1)
 def test_table_1_boundaries_on_designed_chains(q, code):
-    ch = saf.Chain.from_q(q, beta=BETA)
+    ch = saf.design_for_q(q, beta=BETA)
     assert saf.stability_code(ch, SIGN) == code
     assert stability_code_from_q(q) == code
     sf = saf.SlowFlow(ch, SIGN)
@@ -69,7 +69,7 @@ def test_table_1_boundaries_on_designed_chains(q, code):
 
 @pytest.mark.parametrize("q", [0.51, 0.75, 0.99, 1.0, 1.01, 1.5, 1.99])
 def test_mixed_point_solves_eq_5_and_is_a_planar_saddle(q):
-    ch = saf.Chain.from_q([q], beta=BETA)
+    ch = saf.design_for_q([q], beta=BETA)
     sf = saf.SlowFlow(ch, SIGN, method="quadrature")
     (point,) = saf.mixed_points(ch, SIGN)
     scale = SIGN.eps * ch.tip / ch.omega
@@ -96,7 +96,7 @@ def test_root_locus_leaves_mode_2_axis_at_half_and_reaches_mode_1_axis_at_two():
 
 @pytest.mark.parametrize("q", [(1.14, 1.19), (1.067, 0.422), (0.8, 1.3)])
 def test_out_of_plane_eigenvalue_eq_9_matches_numerical_jacobian(q):
-    ch = saf.Chain.from_q(q, beta=BETA)
+    ch = saf.design_for_q(q, beta=BETA)
     sf = saf.SlowFlow(ch, SIGN)
     for pair in [(1, 2), (1, 3), (2, 3)]:
         for point in saf.mixed_points(ch, SIGN, modes=pair):
@@ -119,7 +119,7 @@ def test_eq_10_limits_of_the_out_of_plane_sign():
 
 
 def test_amplitude_bounds_reduce_to_eq_11():
-    ch = saf.Chain.from_q([1.14, 1.19], beta=BETA)
+    ch = saf.design_for_q([1.14, 1.19], beta=BETA)
     q1, q2 = ch.q
     w, phi = ch.omega, ch.tip
     c = 2 * SIGN.eps * phi[0] / (np.pi * BETA * w[0])
@@ -131,7 +131,7 @@ def test_amplitude_bounds_reduce_to_eq_11():
 
 
 def test_search_recovers_closed_form_points_and_finds_only_unstable_interior_ones():
-    ch = saf.Chain.from_q([1.14, 1.19], beta=BETA)  # SSS: three nodes and three planar saddles
+    ch = saf.design_for_q([1.14, 1.19], beta=BETA)  # SSS: three nodes and three planar saddles
     sf = saf.SlowFlow(ch, SIGN)
     found = saf.find_critical_points(sf, n_starts=12, seed=1)
     L = saf.amplitude_bounds(ch, SIGN)
@@ -187,7 +187,7 @@ def test_eqs_13_14_thresholds_on_both_sides():
 @pytest.mark.parametrize("q_tilde", [[0.5, 1.66, 0.5, 1.23], [0.5, 1.55, 0.5, 1.55], [0.5, 1.23, 0.5, 1.77]])
 def test_heaviside_4dof_axial_eigenvalues_match_numerical_jacobian(q_tilde):
     eps = 0.05
-    ch = saf.Chain.from_q_tilde(q_tilde, eps=eps, beta=BETA)
+    ch = saf.design_for_q_tilde(q_tilde, eps=eps, beta=BETA)
     forcing = saf.HeavisideForcing(eps=eps, x0=0.03)
     sf = saf.SlowFlow(ch, forcing)
     points = saf.axial_points(ch, forcing)
@@ -230,7 +230,7 @@ def test_eq_5_root_is_the_mixed_mode_ratio(q):
                                              ([0.98, 0.5, 0.99, 0.3], True), ([0.5, 0.5, 0.4, 1.02], False)])
 def test_trivial_solution_stable_iff_every_q_tilde_below_one(q_tilde, stable):
     eps, x0 = 0.05, 0.03
-    ch = saf.Chain.from_q_tilde(q_tilde, eps=eps, beta=BETA)
+    ch = saf.design_for_q_tilde(q_tilde, eps=eps, beta=BETA)
     forcing = saf.HeavisideForcing(eps, x0)
     sf = saf.SlowFlow(ch, forcing)
     # near the origin the whole orbit lies in the active region: linear growth rates
@@ -243,7 +243,7 @@ def test_trivial_solution_stable_iff_every_q_tilde_below_one(q_tilde, stable):
 def test_points_are_frozen_and_tabulate_as_a_collection():
     import dataclasses
 
-    ch = saf.Chain.from_q([1.14, 1.19], beta=BETA)
+    ch = saf.design_for_q([1.14, 1.19], beta=BETA)
     points = saf.axial_points(ch, SIGN) + saf.mixed_points(ch, SIGN, modes=(1, 2))
     assert isinstance(points, saf.CriticalPoints) and len(points) == 4
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -113,9 +113,9 @@ def test_paper_q_tilde_points_are_reached(q2, q4):
 
 
 def test_constructors_delegate_to_the_design_functions():
-    ch = saf.Chain.from_q([0.75], beta=BETA)
+    ch = saf.design_for_q([0.75], beta=BETA)
     np.testing.assert_array_equal(ch.masses, q_design((0.75,)).masses)
-    ch = saf.Chain.from_q_tilde([None, 1.55, None, 1.55], eps=EPS, beta=BETA)
+    ch = saf.design_for_q_tilde([None, 1.55, None, 1.55], eps=EPS, beta=BETA)
     np.testing.assert_array_equal(ch.stiffnesses, fig8_design(1.55, 1.55).stiffnesses)
 
 

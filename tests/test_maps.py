@@ -23,7 +23,7 @@ def test_q_map_agrees_with_designed_chains_and_table_1():
     for q, code in [((0.1, 0.1), "SUU"), ((1.067, 0.422), "SSU"), ((1.14, 1.19), "SSS"),
                     ((2.678, 0.744), "USU"), ((0.1, 1.389), "SUS"), ((0.422, 3), "UUS"),
                     ((1.711, 3), "USS")]:  # the paper's seven cases (Figs. 6, 9)
-        ch = saf.Chain.from_q(q, beta=0.02)
+        ch = saf.design_for_q(q, beta=0.02)
         assert stability_code_from_q(q) == code
         assert saf.stability_code(ch, SIGN) == code == numerical_code(ch)
         assert stability_map_q([q[0]], [q[1]]).code[0, 0] == code
@@ -66,7 +66,7 @@ def test_planar_saddle_layers_follow_table_2_and_chain_eigenvalues():
             assert (m.layers["alpha"][r, c] != "") == (0.5 < a < 2)
             assert (m.layers["beta"][r, c] != "") == (0.5 < b < 2)
             assert (m.layers["gamma"][r, c] != "") == (0.5 < b / a < 2)
-    ch = saf.Chain.from_q([1.14, 1.19], beta=0.02)
+    ch = saf.design_for_q([1.14, 1.19], beta=0.02)
     labels = {p.label for pair in [(1, 2), (1, 3), (2, 3)] for p in saf.mixed_points(ch, SIGN, modes=pair)}
     layer = {f"{name}{m.layers[name][1, 2]}" for name in ("alpha", "beta", "gamma")}
     assert labels == layer
@@ -77,7 +77,7 @@ def test_q_tilde_map_matches_heaviside_chains_at_fig_8_points():
     forcing = saf.HeavisideForcing(eps=0.05, x0=0.03)
     for r, c in [(0, 0), (1, 1), (2, 2)]:
         qt = [0.5, m.x[c], 0.5, m.y[r]]
-        ch = saf.Chain.from_q_tilde(qt, eps=0.05, beta=0.02)
+        ch = saf.design_for_q_tilde(qt, eps=0.05, beta=0.02)
         assert saf.stability_code(ch, forcing) == m.code[r, c]
     assert m.layers["category"][0, 0] == "mode 2" and m.layers["category"][2, 2] == "mode 4"
     assert m.layers["category"][1, 1] == "bistable"

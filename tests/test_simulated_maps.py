@@ -44,7 +44,7 @@ def test_cell_centres_avoid_table1_boundaries():
 
 
 def test_agreeing_cell_reports_table1_prediction():
-    ch = saf.Chain.from_q([1.6, 1.6], beta=0.02)
+    ch = saf.design_for_q([1.6, 1.6], beta=0.02)
     row = MapCellStudy(n_ics=30)(ch, SIGN)
     # Table 1 from the q values alone, independent of the chain
     assert row["code"] == saf.stability_code_from_q([1.6, 1.6]) == "SSS"
@@ -56,7 +56,7 @@ def test_agreeing_cell_reports_table1_prediction():
 def test_unreached_stable_mode_is_a_tiny_basin():
     # Two initial conditions cannot reach all three stable modes of an SSS cell; the
     # probe started on the missing cycle stays there, so its basin exists.
-    ch = saf.Chain.from_q([1.6, 1.6], beta=0.02)
+    ch = saf.design_for_q([1.6, 1.6], beta=0.02)
     row = MapCellStudy(n_ics=2)(ch, SIGN)
     assert not row["agree"] and row["missing"]
     assert row["reason"] == "tiny basin"
@@ -102,7 +102,7 @@ def test_simulated_map_needs_settings():
 def test_design_disk_cache_round_trip(tmp_path, monkeypatch):
     monkeypatch.setenv("SAF_CACHE_DIR", str(tmp_path))
     q = [0.8123456]
-    ch = saf.Chain.from_q(q, beta=0.031)
+    ch = saf.design_for_q(q, beta=0.031)
     files = list(tmp_path.rglob("*.json"))
     assert files, "a design must leave a cache entry"
     stored = [json.loads(f.read_text()) for f in files]
@@ -132,7 +132,7 @@ def test_unreachable_design_error_is_cached_and_raised_again(tmp_path, monkeypat
     monkeypatch.setenv("SAF_CACHE_DIR", str(tmp_path))
     for _ in range(2):
         with pytest.raises(saf.DesignError, match="`q` .* is not reachable"):
-            saf.Chain.from_q([1e-4, 1e4], beta=0.02, n_starts=2)
+            saf.design_for_q([1e-4, 1e4], beta=0.02, n_starts=2)
     assert any("error" in json.loads(f.read_text()) for f in tmp_path.rglob("*.json"))
 
 

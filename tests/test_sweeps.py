@@ -40,7 +40,7 @@ def test_codes_match_direct_evaluation(tmp_path):
                    store=tmp_path / "codes.csv", progress=False)
     assert list(df["q1"]) == [0.3, 1.0, 3.0]
     for q, code in zip(df["q1"], df["code"]):
-        ch = saf.Chain.from_q((q,), beta=0.02)
+        ch = saf.design_for_q((q,), beta=0.02)
         assert code == saf.stability_code(ch, saf.SignForcing(0.02))
         assert ch.q[0] == pytest.approx(q)
     assert df["code"].tolist() == ["SU", "SS", "US"]       # eq. 8: both stable for 0.5 < q < 2

@@ -50,7 +50,7 @@ def test_ulps_from_a_threshold_count_as_on_it():
 def test_sign_2dof_chain_and_q_paths_agree_with_the_strict_inequalities(q):
     expected = sign_code_exact([q])
     assert saf.stability_code_from_q([q]) == expected
-    ch = saf.Chain.from_q([q], beta=0.02)
+    ch = saf.design_for_q([q], beta=0.02)
     assert ch.q[0] == q                                   # a designed chain reports its q
     forcing = saf.SignForcing(0.02)
     assert saf.stability_code(ch, forcing) == expected
@@ -63,7 +63,7 @@ def test_sign_3dof_q_map_and_chain_paths_agree(q):
     expected = sign_code_exact(q)
     assert saf.stability_code_from_q(q) == expected
     assert saf.stability_map_q([q[0]], [q[1]]).code[0, 0] == expected
-    ch = saf.Chain.from_q(list(q), beta=0.02, resonance_tol=0.0)
+    ch = saf.design_for_q(list(q), beta=0.02, resonance_tol=0.0)
     assert saf.stability_code(ch, saf.SignForcing(0.02)) == expected
 
 
@@ -87,7 +87,7 @@ def test_heaviside_paths_agree_with_the_strict_inequalities(qt):
     expected = ("S" if exists else "U") + "U"
     assert saf.stability_code_from_q_tilde([qt, 0.5]) == expected
     assert np.isnan(saf.heaviside_delta_hat(qt, 0.03)) == (not exists)
-    ch = saf.Chain.from_q_tilde([qt, None], eps=0.05, beta=0.02)
+    ch = saf.design_for_q_tilde([qt, None], eps=0.05, beta=0.02)
     forcing = saf.HeavisideForcing(0.05, 0.03)
     assert ch.q_tilde(0.05)[0] == qt
     assert saf.stability_code(ch, forcing)[0] == expected[0]

@@ -48,10 +48,10 @@ SF = saf.SlowFlow(CH, SIGN)
     (lambda: saf.mixed_points(CH, SIGN, modes=(1.5, 2)), "`modes`"),
     (lambda: saf.basin_fractions(CH, SIGN, n_ics=2, settle="no", progress=False), "`settle`"),
     (lambda: saf.basin_fractions(CH, SIGN, n_ics=0, progress=False), "`n_ics`"),
-    (lambda: saf.Chain.from_q([0.7], beta=0.02, harmonics="even"), "`harmonics`"),
+    (lambda: saf.design_for_q([0.7], beta=0.02, harmonics="even"), "`harmonics`"),
     (lambda: saf.simulate(CH, SIGN, [0, 0], [0.01, 0], (0, 1), max_switches=10**20),
      "`max_switches`"),
-    (lambda: saf.Chain.from_q([0.7], beta=1e308), "`beta`"),
+    (lambda: saf.design_for_q([0.7], beta=1e308), "`beta`"),
     (lambda: sweep("abc", ChainFromQ(), CodeStudy(), store=None, progress=False), "`points`"),
     (lambda: sweep([(0.3,)], ChainFromQ(), CodeStudy(), store=123, progress=False), "`store`"),
     (lambda: saf.stability_map_q_tilde([1.5], [1.5], q_tilde_other=None), "`q_tilde_other`"),
@@ -62,7 +62,7 @@ def test_seen_bad_inputs_give_a_clear_error(call, match):
 
 
 def test_diverging_slow_flow_reports_instead_of_raising():
-    ch = saf.Chain.from_q_tilde([None, 2.5], eps=0.05, beta=0.02)
+    ch = saf.design_for_q_tilde([None, 2.5], eps=0.05, beta=0.02)
     sf = saf.SlowFlow(ch, saf.HeavisideForcing(0.05, 0.03))
     traj = sf.integrate([0.01, 0.01], (0, 1e6))
     assert not traj.success and "diverged" in traj.message
@@ -106,7 +106,7 @@ def test_basins_out_holds_the_initial_conditions(tmp_path):
     assert main(["basins", "--q", "0.3", "--n-ics", "4", "--no-progress", "--out", str(path)],
                 out=io.StringIO()) == 0
     frame = saf.read_store(path)
-    ics = saf.sample_initial_conditions(saf.Chain.from_q([0.3], beta=0.02), SIGN, n=4, seed=0)
+    ics = saf.sample_initial_conditions(saf.design_for_q([0.3], beta=0.02), SIGN, n=4, seed=0)
     np.testing.assert_array_equal(frame[["x0_1", "x0_2"]].to_numpy(), ics.x)
     np.testing.assert_array_equal(frame[["v0_1", "v0_2"]].to_numpy(), ics.v)
     assert {"label", "A1", "theta0_1", "A0_1"} <= set(frame.columns)

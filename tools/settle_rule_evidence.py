@@ -20,8 +20,8 @@ HEAV = saf.HeavisideForcing(0.05, 0.03)
 
 
 def chains():
-    q = lambda *v: saf.Chain.from_q(list(v), beta=0.02)                     # noqa: E731
-    qt = lambda *v: saf.Chain.from_q_tilde(list(v), eps=0.05, beta=0.02)      # noqa: E731
+    q = lambda *v: saf.design_for_q(list(v), beta=0.02)                     # noqa: E731
+    qt = lambda *v: saf.design_for_q_tilde(list(v), eps=0.05, beta=0.02)      # noqa: E731
     return {
         "ch3 2-DOF q=0.39": (q(0.39), SIGN), "ch3 2-DOF q=0.75": (q(0.75), SIGN),
         "near q=0.5 (0.52)": (q(0.52), SIGN), "near q=2 (1.95)": (q(1.95), SIGN),
