@@ -1,15 +1,24 @@
-"""Static sliders for the book: every frame drawn in advance, so they work in static HTML.
+"""Book sliders: precomputed frames in static HTML, recomputed frames in a live kernel.
 
 A static HTML page has no kernel, so a slider cannot call back into Python.
 :func:`frame_slider` and :func:`frame_grid` therefore draw every frame in advance
 (PNG bytes in ``ipywidgets.Image`` widgets inside an ``ipywidgets.Stack``) and link the
 slider to the stack's ``selected_index`` with ``ipywidgets.jslink``.  The link runs in
 the browser's widget manager, so moving the slider switches frames in the built book
-exactly as it does in a live notebook.
+exactly as it does in a live notebook.  The exported widget state is just these frames
+and links: nothing else is needed offline.
+
+In a live kernel (``make lab``) the same sliders also carry a Python observer, which only
+a kernel can run.  The first time the reader moves a slider, the observer learns it is
+live: it unlinks the precomputed stack, refines the slider to a fine grid over the same
+range (``live_values``) and from then on draws the frame afresh, by calling ``draw`` (and
+so ``saf_core``), at whatever value the reader picks.
 """
 from __future__ import annotations
 
 from typing import Callable, Sequence
+
+import numpy as np
 
 from .figures import figure_png
 
@@ -24,16 +33,92 @@ def _labels(values, fmt):
     return labels
 
 
+#: Number of points of the default live grid over a slider's range.
+LIVE_POINTS = 121
+
+#: Slider width: fits a 390 px phone screen and the desktop column.
+SLIDER_LAYOUT = {"width": "100%", "max_width": "22em"}
+
+
+def _live_grid(values, fmt, live_values):
+    """The fine grid a live slider steps through: ``live_values`` or a default over the range.
+
+    Every value is rounded to what its label shows, so the frame drawn is the one named.
+    """
+    if live_values is None:
+        lo, hi = min(values), max(values)
+        live_values = np.concatenate([np.linspace(lo, hi, LIVE_POINTS), values])
+    grid = {}
+    for v in sorted(float(v) for v in live_values):
+        grid.setdefault(fmt.format(v), float(fmt.format(v)))
+    if len(grid) < 2:
+        raise ValueError(f"`live_values` give fewer than two distinct labels with `fmt` {fmt!r}")
+    return list(grid.items())
+
+
+def _nearest(grid, value):
+    return int(np.argmin([abs(v - value) for _, v in grid]))
+
+
+def _go_live_on_first_move(box, sliders, values, grids, draw, dpi):
+    """Arm the sliders so the first move (possible only in a live kernel) switches to live frames.
+
+    ``box.children[-1]`` is the precomputed stack; it is replaced by one ``Image`` that is
+    redrawn from ``draw(*slider values)`` on every change.
+    """
+    import ipywidgets as widgets
+
+    state = {"live": False}
+    live_image = widgets.Image(format="png", layout=widgets.Layout(max_width="100%"))
+
+    def redraw(_change=None):
+        current = [grid_k[s.index][1] for s, grid_k in zip(sliders, grids)]
+        live_image.value = figure_png(draw(*current), dpi)
+        box.live_values = tuple(current)
+
+    def first_move(change):
+        if state["live"]:
+            return
+        state["live"] = True
+        picked = [vals[s.index] for s, vals in zip(sliders, values)]
+        for link in box.links:
+            link.unlink()
+        for s in sliders:
+            s.unobserve(first_move, "index")
+        for s, grid_k, v in zip(sliders, grids, picked):
+            s.continuous_update = False  # one redraw per release, not per pixel dragged
+            s.options = [(label, k) for k, (label, _) in enumerate(grid_k)]
+            s.index = _nearest(grid_k, v)
+        box.children = (*box.children[:-1], live_image)
+        redraw()
+        for s in sliders:
+            s.observe(redraw, "index")
+
+    for s in sliders:
+        s.observe(first_move, "index")
+
+
+def _slider(values, fmt, description, initial):
+    import ipywidgets as widgets
+
+    return widgets.SelectionSlider(
+        options=list(zip(_labels(values, fmt), range(len(values)))), index=initial,
+        description=description, continuous_update=True,
+        layout=widgets.Layout(**SLIDER_LAYOUT), style={"description_width": "initial"})
+
+
 def _stack(frames: Sequence[bytes]):
     import ipywidgets as widgets
 
-    images = [widgets.Image(value=png, format="png") for png in frames]
+    images = [widgets.Image(value=png, format="png", layout=widgets.Layout(max_width="100%"))
+              for png in frames]
     return widgets.Stack(images, selected_index=0)
 
 
 def frame_slider(values: Sequence, draw: Callable, *, description: str = "value",
-                 fmt: str = "{:.3g}", initial: int = 0, dpi: int = FRAME_DPI):
-    """A slider over ``values`` showing ``draw(value)``, precomputed so it works without a kernel.
+                 fmt: str = "{:.3g}", initial: int = 0, dpi: int = FRAME_DPI,
+                 live: bool = True, live_values: Sequence | None = None):
+    """A slider over ``values`` showing ``draw(value)``: precomputed offline, recomputed live.
 
     Parameters
     ----------
@@ -49,12 +134,19 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
         Index of the frame shown first.
     dpi : int
         Resolution of the frames.
+    live : bool
+        Arm the slider for a live kernel: on the reader's first move the slider switches
+        to ``live_values`` and every move redraws ``draw(value)`` (see the module notes).
+    live_values : sequence, optional
+        The live grid; by default 121 points over ``values``' range plus
+        ``values`` themselves, each rounded to its label.
 
     Returns
     -------
     ipywidgets.VBox
         Slider on top of the frame stack; ``.children == (slider, stack)`` and
-        ``.links`` holds the browser-side link between them.
+        ``.links`` holds the browser-side link between them.  Once live,
+        ``.children == (slider, image)`` and ``.live_values`` is the value drawn.
 
     Examples
     --------
@@ -70,6 +162,10 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
     >>> slider, stack = box.children
     >>> len(stack.children), slider.index
     (3, 0)
+    >>> slider.index = 1                     # a reader's move: only a live kernel sees it
+    >>> slider.label = "2.5"                 # now any value of the live grid
+    >>> box.live_values, box.children[1] is stack
+    ((2.5,), False)
     """
     import ipywidgets as widgets
 
@@ -79,23 +175,25 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
     if not 0 <= initial < len(values):
         raise ValueError(f"`initial` must index `values` (0..{len(values) - 1}), got {initial}")
     stack = _stack([figure_png(draw(v), dpi) for v in values])
-    slider = widgets.SelectionSlider(
-        options=list(zip(_labels(values, fmt), range(len(values)))),
-        index=initial, description=description, continuous_update=True,
-        layout=widgets.Layout(width="100%", max_width="28em"), style={"description_width": "initial"})
+    slider = _slider(values, fmt, description, initial)
     stack.selected_index = initial
     box = widgets.VBox([slider, stack])
     box.links = [widgets.jslink((slider, "index"), (stack, "selected_index"))]
+    if live:
+        _go_live_on_first_move(box, [slider], [values], [_live_grid(values, fmt, live_values)],
+                               draw, dpi)
     return box
 
 
 def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
                descriptions: tuple[str, str] = ("x", "y"), fmt: str = "{:.3g}",
-               initial: tuple[int, int] = (0, 0), dpi: int = FRAME_DPI):
-    """Two sliders over a grid of precomputed frames ``draw(v1, v2)``.
+               initial: tuple[int, int] = (0, 0), dpi: int = FRAME_DPI,
+               live: bool = True, live_values: tuple[Sequence, Sequence] | None = None):
+    """Two sliders over a grid of precomputed frames ``draw(v1, v2)``, recomputed live.
 
     The first slider selects a row of an outer stack; every row is an inner stack whose
-    index is linked to the second slider, so both links run client-side.
+    index is linked to the second slider, so both links run client-side.  ``live`` and
+    ``live_values`` (a pair of grids) work as in :func:`frame_slider`.
 
     Returns
     -------
@@ -128,10 +226,7 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
     for vals, desc, start in ((values1, descriptions[0], i0), (values2, descriptions[1], j0)):
         if not 0 <= start < len(vals):
             raise ValueError(f"`initial` must index the values, got {initial}")
-        sliders.append(widgets.SelectionSlider(
-            options=list(zip(_labels(vals, fmt), range(len(vals)))), index=start,
-            description=desc, layout=widgets.Layout(width="100%", max_width="28em"),
-            style={"description_width": "initial"}))
+        sliders.append(_slider(vals, fmt, desc, start))
     rows, links = [], []
     for v1 in values1:
         row = _stack([figure_png(draw(v1, v2), dpi) for v2 in values2])
@@ -142,6 +237,11 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
     links.append(widgets.jslink((sliders[0], "index"), (outer, "selected_index")))
     box = widgets.VBox([sliders[0], sliders[1], outer])
     box.links = links
+    if live:
+        fine = live_values or (None, None)
+        _go_live_on_first_move(box, sliders, [values1, values2],
+                               [_live_grid(values1, fmt, fine[0]), _live_grid(values2, fmt, fine[1])],
+                               draw, dpi)
     return box
 
 
