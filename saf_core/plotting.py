@@ -89,7 +89,7 @@ def plot_chain_schematic(n: int = 4, ax=None, forcing_label: str = r"$f(x_n, \do
     ax.annotate("", xy=(left + 1.0, 0), xytext=(left, 0),
                 arrowprops=dict(arrowstyle="-|>", lw=1.6, color="C3"))
     ax.text(left + 1.05, 0.12, forcing_label, color="C3", fontsize=11)
-    ax.text(gap / 2, -0.58, r"$c_j=\beta k_j$", ha="center", fontsize=9)
+    ax.text(gap / 2, -0.58, r"$c_j=\beta k_j$", ha="center", fontsize=10)
     ax.set_xlim(-0.4, left + 2.2)
     ax.set_ylim(-0.9, 0.8)
     ax.set_aspect("equal")

@@ -1,7 +1,8 @@
 """Headless Chromium (Debian's package, driven by Playwright) reads the built book.
 
 Checks, with the network cut off: math is typeset by the vendored MathJax, every image
-has decoded (naturalWidth > 0), moving a static slider changes the frame shown, no page
+has decoded (naturalWidth > 0), moving a static slider changes the frame shown, the sliders
+fit a 390 px phone with symbol labels and chapter 3's thresholds as frames, no page
 logs a console error or throws, the table-of-contents and page-contents buttons open
 what they name on a phone and on a desktop, the footer shows, and every display
 equation fits its column at 390 px and 1400 px.
@@ -133,6 +134,47 @@ def test_static_slider_switches_frames(browser, html_root):
     assert before and after and after != before
     assert readout_after != readout_before
     assert external == []
+
+
+# Every slider's description, readout and right edge, and every widget frame's right edge.
+SLIDER_GEOMETRY = """() => ({
+    sliders: [...document.querySelectorAll('.widget-slider')].map(s => ({
+        label: (s.querySelector('.widget-label') || {}).innerText || '',
+        readout: (s.querySelector('.widget-readout') || {}).innerText || '',
+        right: s.getBoundingClientRect().right})),
+    frames: [...document.querySelectorAll('.jupyter-widgets img')]
+        .filter(i => i.offsetParent !== null).map(i => i.getBoundingClientRect().right),
+})"""
+
+
+def test_static_sliders_fit_a_phone_name_symbols_and_hold_the_thresholds(browser, html_root):
+    pages = {p.stem: p for p in widget_pages(html_root)}
+    assert "03_two_dof" in pages, sorted(pages)
+    geometry = {}
+    for name, path in pages.items():
+        page, _ = open_page(browser, path)
+        page.set_viewport_size({"width": 390, "height": 900})
+        page.locator(".noUi-handle").first.wait_for(state="visible", timeout=60000)
+        geometry[name] = page.evaluate(SLIDER_GEOMETRY)
+        if name == "03_two_dof":  # step the q slider from its first frame to its last
+            handle = page.locator(".noUi-handle").first
+            handle.focus()
+            for _ in range(60):
+                page.keyboard.press("ArrowLeft")
+            readouts = [page.locator(".widget-readout").first.inner_text()]
+            for _ in range(60):
+                page.keyboard.press("ArrowRight")
+                readouts.append(page.locator(".widget-readout").first.inner_text())
+        page.close()
+    for name, geo in geometry.items():
+        assert geo["sliders"] and geo["frames"], name
+        assert all(s["right"] <= 390 for s in geo["sliders"]), (name, geo["sliders"])
+        assert all(right <= 390 for right in geo["frames"]), (name, geo["frames"])
+        assert not any("~" in s["label"] for s in geo["sliders"]), (name, geo["sliders"])
+    # chapter 3's bistable interval 1/2 < q < 2: both ends are frames of their own
+    assert "0.5" in readouts and "2" in readouts, readouts
+    labels = {s["label"] for geo in geometry.values() for s in geo["sliders"]}
+    assert {"q₁", "q₂", "q̃₂", "q̃₄", "q̃"} <= labels, labels
 
 
 def book_pages(html_root: Path) -> list[Path]:
