@@ -101,12 +101,37 @@ def test_frame_grid_links_every_row():
     assert all(link.source == (s2, "index") for link in row_links)
 
 
+def test_frame_grid_goes_live_on_the_first_move_and_draws_any_grid_value():
+    drawn = []
+
+    def draw(a, b):
+        drawn.append((a, b))
+        return _draw(a * b)
+
+    box = frame_grid([1, 2], [3, 4, 5], draw, descriptions=("a", "b"), fmt="{:.2f}")
+    s1, s2, outer = box.children
+    assert len(drawn) == 6 and not hasattr(box, "live_values")
+    s1.index = 1  # the first move: links dropped, sliders refined, the stack replaced
+    assert box.children[2] is not outer and box.live_values == (2.0, 3.0)
+    s2.label = "4.50"  # between the precomputed 4 and 5
+    assert box.live_values == (2.0, 4.5) and drawn[-1] == (2.0, 4.5)
+    assert box.children[2].value not in [img.value for row in outer.children for img in row.children]
+
+
+def test_static_only_slider_never_redraws():
+    drawn = []
+    box = frame_slider([1, 2], lambda k: drawn.append(k) or _draw(k), live=False)
+    box.children[0].index = 1
+    assert drawn == [1, 2] and box.children[1].selected_index == 0  # only the browser link moves it
+
+
 @pytest.mark.parametrize("call, match", [
     (lambda: frame_slider([], _draw), "`values`"),
     (lambda: frame_slider([1, 2], _draw, initial=2), "`initial`"),
     (lambda: frame_slider([1.0001, 1.0002], _draw, fmt="{:.2f}"), "`fmt`"),
     (lambda: frame_grid([1], [], _draw), "`values1` and `values2`"),
     (lambda: frame_grid([1], [2], _draw, initial=(0, 3)), "`initial`"),
+    (lambda: frame_slider([1, 2], _draw, live_values=[1.001, 1.002], fmt="{:.1f}"), "`live_values`"),
     (lambda: plot_chain_schematic(0), "`n`"),
     (lambda: plot_chain_schematic(2.5), "`n`"),
 ])
