@@ -355,10 +355,10 @@ def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("
             mask = index == k
             if c and mask.sum() > 3:
                 ax.text(np.median(X[mask]), np.median(Y[mask]), c, ha="center", va="center",
-                        fontsize=8, bbox=dict(fc="white", alpha=0.6, lw=0))
+                        fontsize=10, bbox=dict(fc="white", alpha=0.6, lw=0))
     if legend:
         ax.legend(handles=[Patch(color=col, label=c or "none") for c, col in zip(order, cols)],
-                  fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+                  fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     ax.set_xlabel(f"${names[0]}$")
     ax.set_ylabel(f"${names[1]}$")
     return order
