@@ -89,7 +89,7 @@ def plot_chain_schematic(n: int = 4, ax=None, forcing_label: str = r"$f(x_n, \do
     ax.annotate("", xy=(left + 1.0, 0), xytext=(left, 0),
                 arrowprops=dict(arrowstyle="-|>", lw=1.6, color="C3"))
     ax.text(left + 1.05, 0.12, forcing_label, color="C3", fontsize=11)
-    ax.text(gap / 2, -0.58, r"$c_j=\beta k_j$", ha="center", fontsize=9)
+    ax.text(gap / 2, -0.58, r"$c_j=\beta k_j$", ha="center", fontsize=10)
     ax.set_xlim(-0.4, left + 2.2)
     ax.set_ylim(-0.9, 0.8)
     ax.set_aspect("equal")
@@ -359,7 +359,7 @@ def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("
             mask = index == k
             if c and mask.sum() > 3:
                 ax.text(np.median(X[mask]), np.median(Y[mask]), c, ha="center", va="center",
-                        fontsize=8, bbox=dict(fc="white", alpha=0.6, lw=0))
+                        fontsize=10, bbox=dict(fc="white", alpha=0.6, lw=0))
     if legend:
         ax.legend(handles=[Patch(color=col, label=c or "none") for c, col in zip(order, cols)],
                   fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
