@@ -397,9 +397,6 @@ def test_figure_text_size_reader(tmp_path):
         == pytest.approx(5.0)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9 phase B: the multi-panel figures (1x4 rows, "
-                   "11-16 inch wide) are shown shrunk to the 784 px column; they are resized "
-                   "into grids after issue 7's restructuring of the notebooks")
 @pytest.mark.parametrize("width", [1400])
 def test_figure_text_is_legible(browser, html_root, width):
     pages = [p for p in book_pages(html_root) if "<img" in p.read_text()
