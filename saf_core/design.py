@@ -44,6 +44,7 @@ that passes an explicit check on the finished :class:`Chain` is returned.
 """
 from __future__ import annotations
 
+import collections
 import functools
 import inspect
 import math
@@ -350,6 +351,36 @@ def _starts(problem: _Problem, n_starts: int, seed: int):
         yield u
 
 
+#: Points found by :func:`_search`, by the search problem and the start.  The search
+#: ignores the resonance margin, and the default design retries the same starts under
+#: each margin of ``PREFERRED_RESONANCE_MARGINS`` in turn: remembering them makes those
+#: retries cost only the polish, with bitwise the same result.
+_SEARCH_MEMO: collections.OrderedDict = collections.OrderedDict()
+_SEARCH_MEMO_SIZE = 1024
+
+
+def _search_signature(problem: _Problem) -> tuple:
+    """Everything :func:`_search` reads from ``problem`` (not the margin or harmonics)."""
+    arrays = (problem.transform, problem.out_matrix, problem.out_offset, problem.eq_idx,
+              problem.log_target, problem.cap_idx, problem.ratio_idx)
+    return (problem.n, problem.dim, problem.log_cap, problem.log_ratio_bound,
+            *((a.dtype.str, a.shape, a.tobytes()) for a in arrays))
+
+
+def _remembered_search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
+    key = (_search_signature(problem), u0.tobytes())
+    if key in _SEARCH_MEMO:
+        _SEARCH_MEMO.move_to_end(key)
+        return _SEARCH_MEMO[key]
+    found = _search(problem, u0)
+    if found is not None:
+        found.setflags(write=False)
+    _SEARCH_MEMO[key] = found
+    if len(_SEARCH_MEMO) > _SEARCH_MEMO_SIZE:
+        _SEARCH_MEMO.popitem(last=False)
+    return found
+
+
 def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=None):
     """Multi-start search + polish; the least skewed admissible chain, or the failure reasons."""
     candidates: list[_Candidate] = []
@@ -357,7 +388,7 @@ def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=N
     for u0 in _starts(problem, n_starts, seed):
         if prepare is not None:
             u0 = prepare(u0)
-        found = _search(problem, u0)
+        found = _remembered_search(problem, u0)
         if found is None:
             candidates.append(_Candidate(np.inf, None, "no start reached the targets in bounds"))
             continue
