@@ -29,9 +29,10 @@ from .critical import stability_code
 from .forcing import HeavisideForcing, SignForcing
 
 from ._executor import executor_for
-from ._store import (STORE_SUFFIXES, TEXT_COLUMNS, StoreError, StoreLock,  # noqa: F401
-                     identity_differences, jsonable, read_store, read_store_with_identity,
-                     remove_stale_temporaries, store_path, write_store)
+from ._store import (StoreError, StoreLock, identity_differences, jsonable,
+                     read_store_with_identity, remove_stale_temporaries, store_path, write_store)
+# A sweep's results are read back with ``read_store``: part of this module's public API.
+from ._store import read_store  # noqa: F401
 from ._validation import (ArgumentTypeError, as_bool, as_finite_scalar, as_int,
                           as_positive_scalar, as_positive_vector, as_seed)
 
