@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from scipy import optimize, special
 
@@ -369,10 +371,39 @@ def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
     return [in_plane(x) for x in found]
 
 
+def _tangent_pair_eigenvalues(sf: SlowFlow, A: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """Eigenvalues where two active modes' tip contributions are equal (sign forcing).
+
+    At ``a_i = a_j`` (``q_ij = 1`` in eq. 5, ``delta = 1``) the averages of eqs. 3-4 have a
+    logarithmic singularity (``K(1)``), so the Jacobian has infinite entries and its
+    eigenvalues are limits.  The averages are homogeneous of degree 0 in the amplitudes,
+    so the radial direction ``v = A`` is finite, ``J v = -zeta * v``, and the singular part
+    has rank one: ``K (c_i, -c_j)^T (-s_i, s_j)`` with ``c = eps Phi_n / omega`` and
+    ``s = Phi_n omega`` (the symmetry of the second derivatives of ``E|X|`` fixes the
+    relative weights).  Its eigenvalue diverges with the sign of the infinite diagonal;
+    the other tends to ``w^T J v / w^T v`` with ``w = (1/c_i, 1/c_j)``, the left null
+    vector of the singular part.  Inactive modes keep their (eq. 9) diagonal entries.
+    """
+    active = np.flatnonzero(A != 0)
+    a = np.abs(A * sf.chain.tip * sf.chain.omega)
+    if not (isinstance(sf.forcing, SignForcing) and active.size == 2
+            and abs(a[active[0]] / a[active[1]] - 1) < 1e-9):
+        raise ValueError(
+            f"the slow flow is not differentiable at the amplitudes {A.tolist()} (tangent modal "
+            "contributions), so their eigenvalues are not defined")
+    inactive = np.flatnonzero(A == 0)
+    zeta = sf.chain.decay_rates[active]
+    c = (sf.forcing.eps * sf.chain.tip / sf.chain.omega)[active]
+    v, w = A[active], 1.0 / c
+    finite = -float(w @ (zeta * v)) / float(w @ v)
+    diverging = math.copysign(math.inf, float(np.sum(np.sign(np.diag(J)[active]))))
+    return np.r_[np.diag(J)[inactive], finite, diverging]
+
+
 def _make_point(sf: SlowFlow, A) -> CriticalPoint:
     A = np.asarray(A, dtype=float)
     J = sf.jacobian(A)
-    eig = np.linalg.eigvals(J)
+    eig = np.linalg.eigvals(J) if np.all(np.isfinite(J)) else _tangent_pair_eigenvalues(sf, A, J)
     eig = eig[np.argsort(np.real(eig))]
     stable, kind = _classify(eig)
     active = tuple(int(k) + 1 for k in np.flatnonzero(A != 0))

@@ -255,3 +255,36 @@ def test_points_are_frozen_and_tabulate_as_a_collection():
     assert ([] + points)[0] is points[0]
     with pytest.raises(TypeError, match="`points`"):
         saf.CriticalPoints([1, 2])
+
+
+def test_planar_saddle_at_equal_contributions_has_limit_eigenvalues():
+    """At q_13 = 1 (delta = 1) the Jacobian is infinite (K(1)); the finite in-plane
+    eigenvalue must be the limit of the eigenvalues at nearby unequal amplitudes,
+    extrapolated here in 1/lambda_big from direct Jacobians (convergence is ~1/log h)."""
+    sign = saf.SignForcing(eps=0.02)
+    ch = saf.design_for_q([0.4, 1.0], beta=0.02)
+    (point,) = saf.mixed_points(ch, sign, modes=(1, 3))
+    assert point.kind == "saddle" and not point.stable
+    finite = point.eigenvalues[np.isfinite(point.eigenvalues)]
+    assert finite.size == 1 and np.isposinf(point.out_of_plane_eigenvalues).all()
+    flow = saf.SlowFlow(ch, sign)
+    small, big = [], []
+    for h in (1e-6, 1e-8, 1e-10, 1e-12):
+        shifted = point.amplitudes.copy()
+        shifted[2] *= 1 - h
+        eig = np.sort(np.linalg.eigvals(flow.jacobian(shifted)[np.ix_([0, 2], [0, 2])]).real)
+        small.append(eig[0])
+        big.append(eig[1])
+    limit = np.polyfit(1 / np.array(big), small, 2)[-1]
+    assert abs(small[-1] / finite[0] - 1) > 1e-3          # the direct values are still off
+    assert finite[0] == pytest.approx(limit, rel=1e-4)
+
+
+def test_tangent_contributions_of_three_modes_raise_a_clear_error():
+    from saf_core.critical import _tangent_pair_eigenvalues
+    sign = saf.SignForcing(eps=0.02)
+    ch = saf.design_for_q([0.4, 1.0], beta=0.02)
+    flow = saf.SlowFlow(ch, sign)
+    A = np.array([1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match="not differentiable"):
+        _tangent_pair_eigenvalues(flow, A, np.full((3, 3), np.inf))
