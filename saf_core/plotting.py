@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_int
+from ._validation import as_int, as_positive_scalar
 from .axial import axial_amplitudes
 from .critical import axial_points, mixed_points
 
@@ -124,26 +124,67 @@ def plot_slow_flow_1d(ax, A, dA, *, fixed_points=(), stable=(), label=None, colo
 
 
 # -- simulations ---------------------------------------------------------------------
-def plot_time_and_phase(ax_time, ax_phase, t, x, v, *, switch_x=None, color="C0", label=None):
-    """Displacement history and phase-plane trajectory of one coordinate (Fig 10).
+def plot_sdof_runs(axes, runs, *, period: float, window, switch_x=None):
+    """Long runs of a one-mass oscillator in three panels (Fig 10): the envelope, the
+    motion in a time window, and the phase plane in that window.
+
+    Hundreds of periods drawn in full give solid bands; the envelope (largest
+    :math:`|x|` in each period, on a log scale) shows the growth or decay, and the
+    window shows the cycles themselves.
 
     Parameters
     ----------
-    ax_time, ax_phase : matplotlib Axes
-    t, x, v : array_like
-        Times, displacement and velocity of the coordinate (e.g. the tip ``res.x[-1]``).
+    axes : three matplotlib Axes
+        For the envelope, the time window and the phase plane.
+    runs : sequence of simulation results
+        Each with ``t`` (uniformly sampled, at least two samples per period) and ``x``,
+        ``v`` of shape (1, len(t)), as ``saf_core.simulate`` returns for one mass.
+        Run ``k`` is drawn in colour ``C{k}`` and labelled by its initial displacement.
+    period : float
+        Oscillation period over which each envelope point takes the largest :math:`|x|`.
+    window : (float, float)
+        First and last time shown in the second and third panels.
     switch_x : float, optional
-        Displacement of a switching line ``x = switch_x`` to draw in the phase plane.
+        Displacement ``x = switch_x`` where the force switches, dashed in the phase plane.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> import numpy as np
+    >>> from types import SimpleNamespace
+    >>> from saf_core.plotting import plot_sdof_runs
+    >>> t = np.linspace(0, 20 * np.pi, 2001)
+    >>> run = SimpleNamespace(t=t, x=np.exp(-t / 50)[None] * np.cos(t), v=-np.sin(t)[None])
+    >>> fig, axes = plt.subplots(1, 3)
+    >>> plot_sdof_runs(axes, [run], period=2 * np.pi, window=(0, 4 * np.pi), switch_x=0.5)
+    >>> len(axes[0].lines[0].get_xdata())  # one point per period
+    10
+    >>> plt.close(fig)
     """
-    ax_time.plot(t, x, color=color, lw=0.8, label=label)
-    ax_time.set_xlabel("$t$")
-    ax_time.set_ylabel("$x$")
-    ax_phase.plot(x, v, color=color, lw=0.6, label=label)
-    ax_phase.plot([x[0]], [v[0]], "o", color=color, ms=4)
+    period = as_positive_scalar(period, "period")
+    start, stop = (float(w) for w in window)
+    if not start < stop:
+        raise ValueError(f"`window` must be (start, stop) with start < stop, got {window!r}")
+    ax_env, ax_window, ax_phase = axes
+    for k, res in enumerate(runs):
+        t, x, v = np.asarray(res.t), np.asarray(res.x)[0], np.asarray(res.v)[0]
+        per = int(period / (t[1] - t[0]))  # samples per period
+        if per < 2:
+            raise ValueError(f"run {k} has fewer than two samples per period {period:g}")
+        m = len(x) // per * per
+        ax_env.semilogy(t[:m:per], np.abs(x[:m]).reshape(-1, per).max(axis=1),
+                        color=f"C{k}", label=f"$x(0)={x[0]:g}$")
+        shown = (t >= start) & (t <= stop)
+        ax_window.plot(t[shown], x[shown], color=f"C{k}", lw=1)
+        # the first runs drawn wider, so that a cycle two runs share stays visible
+        ax_phase.plot(x[shown], v[shown], color=f"C{k}", lw=max(2 - k, 0.5))
     if switch_x is not None:
         ax_phase.axvline(switch_x, color="C3", ls="--", lw=1)
-    ax_phase.set_xlabel("$x$")
-    ax_phase.set_ylabel(r"$\dot x$")
+    ax_env.set(xlabel="$t$", ylabel=r"max $|x|$ per period")
+    ax_window.set(xlabel="$t$", ylabel="$x$")
+    ax_phase.set(xlabel="$x$", ylabel=r"$\dot x$")
 
 
 def plot_basin_fractions(ax, fractions: dict, stderr: dict | None = None, *, n_modes: int,

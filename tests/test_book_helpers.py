@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from saf_core.book.widgets import figure_png, frame_grid, frame_slider  # noqa: E402
-from saf_core.plotting import plot_chain_schematic  # noqa: E402
+from saf_core.plotting import plot_chain_schematic, plot_sdof_runs  # noqa: E402
 from saf_core.book.records import (RECORDS_ENV, compare_entry, compare_records, load_records,  # noqa: E402
                               record, records_frame)
 
@@ -136,6 +136,8 @@ def test_static_only_slider_never_redraws():
     (lambda: frame_slider([1, 2], _draw, live_values=[1.001, 1.002], fmt="{:.1f}"), "`live_values`"),
     (lambda: plot_chain_schematic(0), "`n`"),
     (lambda: plot_chain_schematic(2.5), "`n`"),
+    (lambda: plot_sdof_runs(plt.subplots(1, 3)[1], [], period=0, window=(0, 1)), "`period`"),
+    (lambda: plot_sdof_runs(plt.subplots(1, 3)[1], [], period=1, window=(2, 1)), "`window`"),
 ])
 def test_plot_helpers_reject_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
@@ -147,3 +149,22 @@ def test_schematic_labels_every_mass():
     labels = [t.get_text() for t in fig.axes[0].texts]
     assert {"$m_{1}$", "$m_{2}$", "$m_{3}$"} <= set(labels)
     assert figure_png(fig)[:4] == b"\x89PNG"
+
+
+def test_sdof_runs_draw_one_envelope_point_per_period_and_only_the_window():
+    from types import SimpleNamespace
+
+    t = np.linspace(0.0, 10.0, 1001)  # 100 samples per period 1
+    x = (1 + t) * np.cos(2 * np.pi * t)
+    run = SimpleNamespace(t=t, x=x[None], v=np.gradient(x, t)[None])
+    fig, axes = plt.subplots(1, 3)
+    plot_sdof_runs(axes, [run], period=1.0, window=(8.0, 10.0), switch_x=-0.5)
+    env_t, env = axes[0].lines[0].get_data()
+    assert len(env) == 10 and np.allclose(env_t, np.arange(10))
+    assert np.allclose(env, [np.abs(x[k * 100:(k + 1) * 100]).max() for k in range(10)])
+    window_t = axes[1].lines[0].get_xdata()
+    assert window_t.min() >= 8.0 and window_t.max() == 10.0
+    assert axes[2].lines[-1].get_xdata()[0] == -0.5  # the switching line
+    with pytest.raises(ValueError, match="two samples per period"):
+        plot_sdof_runs(axes, [run], period=0.015, window=(0, 1))
+    plt.close("all")
