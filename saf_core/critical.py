@@ -357,6 +357,8 @@ def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
         return A
 
     def plane_rhs(x):
+        if not np.all(np.isfinite(x)):  # hybr can step to NaN from a flat region
+            return np.full(2, np.nan)
         return sf.rhs(in_plane(x))[[i, j]] / rates
 
     found = []

@@ -288,3 +288,12 @@ def test_tangent_contributions_of_three_modes_raise_a_clear_error():
     A = np.array([1.0, 1.0, 1.0])
     with pytest.raises(ValueError, match="not differentiable"):
         _tangent_pair_eigenvalues(flow, A, np.full((3, 3), np.inf))
+
+
+def test_heaviside_planar_search_survives_a_root_finder_step_to_nan():
+    # chapter 5's slider frame q~2 = 1.05, q~4 = 1.95: from one start of the grid the
+    # root finder steps to NaN amplitudes; that start is dropped, not an error
+    forcing = saf.HeavisideForcing(eps=0.05, x0=0.03)
+    ch = saf.design_for_q_tilde([None, 1.05, None, 1.95], eps=0.05, beta=BETA)
+    points = saf.mixed_points(ch, forcing, modes=(2, 4))
+    assert all(np.isfinite(p.amplitudes).all() and p.amplitudes[[1, 3]].min() > 0 for p in points)
