@@ -27,6 +27,7 @@ import hashlib
 import json
 import os
 import platform
+import resource
 import shutil
 import subprocess
 import sys
@@ -235,6 +236,24 @@ class ExecutionCache:
         return json.loads(metas[0].read_text())["seconds"] if metas else 0.0
 
 
+#: CPU seconds (user + sys of the kernel) of each notebook's last complete execution at
+#: paper fidelity (2026-12-16, see the README).  Only the order matters: a build without
+#: a cache entry for a notebook (a fresh build) still starts the longest ones first, so
+#: the last notebook to finish is a short one.  Unlisted notebooks count as short.
+EXPECTED_CPU_SECONDS = {"05_heaviside_4dof": 700, "04_three_dof": 450, "07_beyond": 400,
+                        "03_two_dof": 180, "08_near_resonance": 70, "06_appendices": 30}
+
+
+def schedule(stems, cache: ExecutionCache) -> list[str]:
+    """``stems`` longest first: by the cache's last execution times when every one has
+    an entry, else (a fresh build) by :data:`EXPECTED_CPU_SECONDS`."""
+    stems = list(stems)
+    last = {stem: cache.last_seconds(stem) for stem in stems}
+    if all(last.values()):
+        return sorted(stems, key=lambda stem: -last[stem])
+    return sorted(stems, key=lambda stem: (-EXPECTED_CPU_SECONDS.get(stem, 0), -last[stem]))
+
+
 def toc_files(staging: Path) -> list[str]:
     """Every ``file:``/``root:`` entry of the staged _toc.yml (without suffix)."""
     import yaml
@@ -262,8 +281,15 @@ def notebooks(staging: Path) -> list[Path]:
     return sorted(p for p in paths if source_copy(staging, p).exists())
 
 
-def execute_one(args) -> tuple[str, float]:
-    """Execute a notebook with papermill into ``out``; return (stem, seconds)."""
+def _children_cpu() -> float:
+    """User + system CPU seconds of this process's finished children (the kernels)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def execute_one(args) -> tuple[str, float, float]:
+    """Execute a notebook with papermill into ``out``; return (stem, seconds, CPU seconds
+    of its kernel: user + sys, threads included, whatever else shares the machine)."""
     source, out, cwd, fidelity, records_dir = args
     import papermill as pm
 
@@ -273,11 +299,11 @@ def execute_one(args) -> tuple[str, float]:
         record_file.unlink()
     os.environ["SAF_BOOK_RECORDS"] = str(record_file)
     os.environ["SAF_BOOK_RECORDS_DIR"] = str(records_dir)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), _children_cpu()
     pm.execute_notebook(str(source), str(out), parameters={"FIDELITY": fidelity},
                         kernel_name=KERNEL, cwd=str(cwd), progress_bar=False,
                         log_output=False, request_save_on_cell_execute=False)
-    return stem, time.perf_counter() - start
+    return stem, time.perf_counter() - start, _children_cpu() - cpu
 
 
 def finish_notebook(path: Path, seconds: float, fidelity: str):
@@ -319,7 +345,8 @@ def records_digest(records_dir: Path, stems) -> str:
 
 def execute_all(staging: Path, root: Path, fidelity: str, jobs: int, use_cache: bool = True) -> dict:
     """Execute (or take from the cache) every notebook; returns a report per notebook:
-    ``{stem: {"seconds": s, "cached": bool}}`` where ``seconds`` is the execution time."""
+    ``{stem: {"seconds": s, "cached": bool, "cpu": c}}`` where ``seconds`` is the execution
+    time and ``cpu`` the kernel's CPU seconds (None for a notebook taken from the cache)."""
     import nbformat
 
     records_dir = root / "_build" / "records"
@@ -344,11 +371,13 @@ def execute_all(staging: Path, root: Path, fidelity: str, jobs: int, use_cache: 
             keys = {p.stem: cache_key(source_copy(staging, p), fidelity, env=env, package=package,
                                       inputs=inputs) for p in batch}
             misses = [p for p in batch if cache.get(p.stem, keys[p.stem]) is None]
-            misses.sort(key=lambda p: -cache.last_seconds(p.stem))  # longest first
+            order = schedule([p.stem for p in misses], cache)  # longest first
+            misses.sort(key=lambda p: order.index(p.stem))
             todo = [(str(source_copy(staging, p)), str(work / p.name), str(p.parent), fidelity,
                      str(records_dir)) for p in misses]
-            for stem, seconds in pool.map(execute_one, todo):
-                log(f"executed {stem} in {seconds:.1f} s")
+            cpu = {}
+            for stem, seconds, cpu[stem] in pool.map(execute_one, todo):
+                log(f"executed {stem} in {seconds:.1f} s (kernel CPU {cpu[stem]:.1f} s)")
                 cache.put(stem, keys[stem], work / f"{stem}.ipynb", records_dir / f"{stem}.json", seconds)
             for p in batch:
                 cached = p not in misses
@@ -361,9 +390,10 @@ def execute_all(staging: Path, root: Path, fidelity: str, jobs: int, use_cache: 
                 merge_outputs(source_copy(staging, p), executed, merged)
                 nb = finish_notebook(merged, seconds, fidelity)
                 write_if_changed(p, nbformat.writes(nb).encode())
-                report[p.stem] = {"seconds": seconds, "cached": cached}
+                report[p.stem] = {"seconds": seconds, "cached": cached, "cpu": cpu.get(p.stem)}
     (root / "_build" / "timings.json").write_text(json.dumps(
         {"fidelity": fidelity, "seconds": {k: v["seconds"] for k, v in report.items()},
+         "cpu_seconds": {k: v["cpu"] for k, v in report.items() if v["cpu"] is not None},
          "cached": sorted(k for k, v in report.items() if v["cached"])}, indent=1, sort_keys=True))
     return report
 
@@ -413,9 +443,11 @@ def main(argv=None) -> int:
         log(f"open {html / 'index.html'}")
     total = time.perf_counter() - t0
     executed = sorted(k for k, v in report.items() if not v["cached"])
+    cpu = sum(v["cpu"] for v in report.values() if v["cpu"] is not None)
     log(f"report: fidelity {args.fidelity}, {len(executed)} of {len(report)} notebooks executed "
         f"({', '.join(executed) or 'none'}), {args.jobs} in parallel; execution stage "
-        f"{t_exec:.1f} s, HTML {total - t_exec:.1f} s, total {total:.1f} s")
+        f"{t_exec:.1f} s (kernels' CPU {cpu:.1f} s), HTML {total - t_exec:.1f} s, "
+        f"total {total:.1f} s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     return 0
 
 
