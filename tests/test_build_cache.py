@@ -97,3 +97,17 @@ def test_cache_keeps_one_entry_per_notebook(bb, tmp_path):
     disabled = bb.ExecutionCache(tmp_path / "cache", enabled=False)
     assert disabled.get("ch", "k2") is None            # --no-cache: re-execute ...
     assert disabled.get("ch", "k2", fresh=True)[2] == 4.0   # ... then use this run's entry
+
+
+def test_schedule_starts_the_longest_notebooks_first(bb, tmp_path):
+    cache = bb.ExecutionCache(tmp_path / "cache")
+    stems = ["01_overview", "03_two_dof", "05_heaviside_4dof", "04_three_dof", "extra"]
+    # a fresh build (no entry): the table of expected costs, unknown notebooks last
+    fresh = bb.schedule(stems, cache)
+    assert fresh[0] == "05_heaviside_4dof" and fresh[-1] in {"01_overview", "extra"}
+    assert fresh.index("04_three_dof") < fresh.index("03_two_dof")
+    # every notebook measured: the measured times decide
+    run = notebook(tmp_path / "run.ipynb", "p", "x = 1")
+    for seconds, stem in enumerate(stems, start=1):
+        cache.put(stem, "k", run, tmp_path / "none.json", float(seconds))
+    assert bb.schedule(stems, cache) == stems[::-1]
