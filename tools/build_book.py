@@ -236,12 +236,13 @@ class ExecutionCache:
         return json.loads(metas[0].read_text())["seconds"] if metas else 0.0
 
 
-#: CPU seconds (user + sys of the kernel) of each notebook's last complete execution at
-#: paper fidelity (2026-12-16, see the README).  Only the order matters: a build without
-#: a cache entry for a notebook (a fresh build) still starts the longest ones first, so
-#: the last notebook to finish is a short one.  Unlisted notebooks count as short.
-EXPECTED_CPU_SECONDS = {"05_heaviside_4dof": 700, "04_three_dof": 450, "07_beyond": 400,
-                        "03_two_dof": 180, "08_near_resonance": 70, "06_appendices": 30}
+#: CPU seconds (user + sys of the kernel) of each notebook at paper fidelity, measured by
+#: ``make bench-book`` on 2026-12-16 (README).  Only the order matters: a build without a
+#: cache entry for a notebook (a fresh build) still starts the longest ones first, so the
+#: last notebook to finish is a short one.  Unlisted notebooks count as short.
+EXPECTED_CPU_SECONDS = {"05_heaviside_4dof": 720, "04_three_dof": 348, "07_beyond": 315,
+                        "03_two_dof": 145, "08_near_resonance": 30, "06_appendices": 26,
+                        "02_sdof_sign": 7, "01_overview": 6}
 
 
 def schedule(stems, cache: ExecutionCache) -> list[str]:
