@@ -11,13 +11,29 @@ picks, among the chains that hit the targets, the *least skewed* admissible one.
 Admissible means
 
 * every ratio ``m_i/m_1`` and ``k_i/k_1`` lies in ``[1/ratio_bound, ratio_bound]``;
-* no internal resonance: no frequency ratio ``omega_j/omega_i`` lies within
-  ``resonance_tol`` (relative) of an odd integer -- the square-wave sign forcing has
-  odd harmonics, and ratio 1 (repeated frequencies) is excluded the same way -- and
-  by default of any integer: the offset ``x0`` gives the Heaviside force even
-  harmonics, and a mixed-mode orbit's switching times mix the modes' harmonics, so a
-  2:1 ratio can phase-lock a sign-forced chain too (seen in simulation at
-  ``omega_2/omega_1 = 2.0``);
+* no mode pair inside its locking width (the *screen*,
+  :func:`saf_core.resonant.locking_screen`): near a ratio ``r omega_j ~ p omega_i``
+  (1:1, 2:1, 3:1, 3:2) two modes can phase-lock, and the stability letters of the
+  paper's independent-phase averaging (eqs. 6-8, Table 1; Tables 3-4) then no longer
+  hold.  The screen solves the resonant slow flow of every pair near such a ratio at
+  the candidate's own detuning, under the design's forcing, and admits the candidate
+  when it gives the paper's letters for every pair and no three modes lock as a group.
+  Sign forcing is screened at ``eps = SCREEN_SIGN_EPS``: the resonant flow scales with
+  ``eps`` (amplitudes proportional to it, rates unchanged), so the verdict holds for
+  every ``eps``.  Heaviside forcing is screened at the design's ``eps`` and a positive
+  offset ``x0`` (only its sign matters: ``x0`` and the amplitudes scale together), or at
+  the ``x0`` given;
+* the frequency ratios keep the margin ``resonance_tol`` from the integers of
+  ``harmonics`` (odd: the square-wave sign forcing has odd harmonics; all: the offset
+  ``x0`` gives the Heaviside force even ones).  The margin is a *preference* layered
+  over the screen: by default the widest margin of ``PREFERRED_RESONANCE_MARGINS``
+  that admits a chain is used (20 % from every integer down to 2 %, then 2 % from odd
+  integers), and when none does, a last tier with no margin at all
+  (``SCREENED_LAST_MARGIN``) leaves the decision to the screen.  When even that finds
+  no clear chain, ``screen="prefer"`` (the default) returns the chain the designer
+  without the screen returns and warns (``AveragingValidityWarning``); ``"require"``
+  raises :class:`DesignError`.  With ``screen="off"`` the margin is the only resonance
+  rule and the last tier is dropped (the designer before the screen);
 * every mode lightly damped, ``beta*omega_i/2 <= LIGHT_DAMPING_LIMIT`` (the
   assumption behind the averaging of eq. 2), so :class:`~saf_core.chain.Chain`
   issues no warning.  Scaling all masses lowers every frequency and changes neither
@@ -28,10 +44,10 @@ Admissible means
 *Least skewed* means the smallest Euclidean norm of the log ratios
 ``log(m_i/m_1)``, ``log(k_i/k_1)`` (``i >= 2``) -- the uniform chain scores 0.
 The optimum often lies on a constraint, typically a frequency ratio exactly
-``resonance_tol`` away from a resonant integer.  By default (``resonance_tol=None``)
-the widest margin of ``PREFERRED_RESONANCE_MARGINS`` (20 % down to the required 2 %)
-that admits a chain is used, so the designed chain behaves in simulation as the
-averaged equations predict.
+``resonance_tol`` away from a resonant integer.  A candidate that keeps the margin
+is the one the designer returned before the screen existed; the screen only rejects
+it when a pair lies inside its locking width, so every such earlier design is kept
+bitwise.
 
 Method: targets and constraints are expressed in log parameters, where ``q`` and
 ``q~`` depend smoothly on the parameters through the eigenvalues and the tip
@@ -40,12 +56,16 @@ bounded least-squares search finds points of the solution manifold; each is then
 polished by SLSQP, minimising the skew along the manifold while keeping every
 frequency ratio inside the resonance-free band it started in; a final minimum-norm
 Newton step brings the targets to machine precision.  The least skewed candidate
-that passes an explicit check on the finished :class:`Chain` is returned.
+that passes an explicit check on the finished :class:`Chain` is returned.  The
+screen costs one locked-state search per examined pair (0.15-0.3 s CPU for a pair
+after the first call compiles the kernels), so it runs last, on the least skewed
+candidates first, and stops at the first clear one.
 """
 from __future__ import annotations
 
 import collections
 import functools
+import heapq
 import inspect
 import math
 import warnings
@@ -55,24 +75,36 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from . import _disk_cache, _modal, _validation, chain as _chain_module
-from ._validation import (as_choice, as_int, as_positive_scalar, as_positive_vector,
-                          as_scalar_in, as_seed)
+from . import (_bessel_average, _disk_cache, _modal, _phase_average, _resonant_kernel,
+               _validation, axial, chain as _chain_module, forcing as _forcing_module,
+               resonant, slowflow)
+from ._validation import (as_choice, as_finite_scalar, as_int, as_positive_scalar,
+                          as_positive_vector, as_scalar_in, as_seed)
 from ._modal import modal_decomposition, stiffness_matrix
 from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
+from .forcing import HeavisideForcing, SignForcing
 
 #: Default bound on every mass ratio ``m_i/m_1`` and stiffness ratio ``k_i/k_1``.
 DEFAULT_RATIO_BOUND = 1e3
 #: Default relative distance a frequency ratio must keep from every odd integer.
 DEFAULT_RESONANCE_TOL = 0.02
 #: ``(margin, harmonics)`` tried in turn when ``resonance_tol`` is left at ``None``: the
-#: first that admits a chain wins.  A 2 % margin from odd integers still allows e.g.
-#: omega_3/omega_2 = 1.045 or omega_2/omega_1 = 2.0, where the simulated chain
-#: phase-locks modes that averaging treats as independent (the switching mixes all
-#: harmonics of a mixed-mode orbit), so every integer ratio is avoided first; the
-#: required minimum (2 % from odd integers) comes last.
+#: first that admits a chain wins.  Wide margins come first because a chain far from
+#: every integer ratio needs no help from the screen; the last entry (2 % from odd
+#: integers) was the hard minimum before the locking-width screen replaced it as the
+#: admissibility rule.  With the screen on, ``SCREENED_LAST_MARGIN`` follows.
 PREFERRED_RESONANCE_MARGINS = ((0.2, "all"), (0.15, "all"), (0.1, "all"), (0.05, "all"),
                                (DEFAULT_RESONANCE_TOL, "all"), (DEFAULT_RESONANCE_TOL, "odd"))
+#: Margin of the tier that follows ``PREFERRED_RESONANCE_MARGINS`` when the locking-width
+#: screen is on: none, so that the screen alone decides.
+SCREENED_LAST_MARGIN = 0.0
+#: ``eps`` of the sign forcing under which :func:`design_for_q` screens a candidate.  The
+#: verdict is the same for every ``eps`` (the resonant flow scales with it, see
+#: :func:`saf_core.resonant.locking_screen`), so the design needs none.
+SCREEN_SIGN_EPS = 1.0
+#: Offset ``x0`` of the Heaviside screen when :func:`design_for_q_tilde` is given none:
+#: positive, the paper's case (Appendix C); only its sign changes the verdict.
+SCREEN_X0 = 1.0
 #: Default cap on the ``q~`` entries left free in :func:`design_for_q_tilde`; a clear
 #: margin below 1, where the trivial solution of that mode turns unstable (Table 3).
 DEFAULT_FREE_MAX = 0.9
@@ -81,8 +113,10 @@ TARGET_RTOL = 1e-10
 
 # The disk cache of designs is keyed by the code that computes them (and the numerics below it).
 _DESIGN_FINGERPRINT = _disk_cache.source_fingerprint(
-    __file__, _chain_module.__file__, _modal.__file__, _validation.__file__, np.__version__,
-    scipy.__version__)
+    __file__, _chain_module.__file__, _modal.__file__, _validation.__file__,
+    *(module.__file__ for module in (resonant, _resonant_kernel, slowflow, _phase_average,
+                                     _bessel_average, axial, _forcing_module)),
+    np.__version__, scipy.__version__)
 
 # Interior margin (in log units) kept from inequality boundaries during the polish,
 # so that the final Newton correction and rounding cannot push a design across one.
@@ -381,9 +415,44 @@ def _remembered_search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
     return found
 
 
-def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=None):
-    """Multi-start search + polish; the least skewed admissible chain, or the failure reasons."""
+#: Verdicts of the locking-width screen by chain and forcing: the default design meets
+#: the same candidate again under several margins of ``PREFERRED_RESONANCE_MARGINS``.
+_SCREEN_MEMO: collections.OrderedDict = collections.OrderedDict()
+_SCREEN_MEMO_SIZE = 512
+
+
+def _marked(chain: Chain, kind: str, targets, eps=None) -> Chain:
+    """A copy of a candidate that reports its design targets, as the returned chain will
+    (so that a target on a threshold of the paper is judged on it, not by rounding)."""
+    return Chain(chain.masses, chain.stiffnesses, chain.beta)._designed_for(kind, targets, eps)
+
+
+def _screened(chain: Chain, forcing):
+    """:func:`saf_core.resonant.locking_screen` of ``chain`` under ``forcing``, remembered."""
+    key = (chain.masses.tobytes(), chain.stiffnesses.tobytes(), chain.beta, repr(forcing))
+    if key in _SCREEN_MEMO:
+        _SCREEN_MEMO.move_to_end(key)
+        return _SCREEN_MEMO[key]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        verdict = resonant.locking_screen(chain, forcing)
+    _SCREEN_MEMO[key] = verdict
+    if len(_SCREEN_MEMO) > _SCREEN_MEMO_SIZE:
+        _SCREEN_MEMO.popitem(last=False)
+    return verdict
+
+
+def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=None,
+           screen=None):
+    """Multi-start search + polish; the least skewed admissible chain, or the failure reasons.
+
+    ``screen(chain)`` (optional) returns a :class:`~saf_core.resonant.LockingScreen`.  It is
+    the costly rule, so it is applied last and lazily: to the candidates that pass every
+    other rule, least skewed first, until one is clear.  When the least skewed candidate is
+    clear the result is the one found without the screen.
+    """
     candidates: list[_Candidate] = []
+    fallbacks: dict[int, np.ndarray] = {}   # candidate index -> unpolished point of its start
     seen: list[np.ndarray] = []
     for u0 in _starts(problem, n_starts, seed):
         if prepare is not None:
@@ -400,10 +469,26 @@ def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=N
         if candidate.chain is None:
             # SLSQP can stop at an infeasible point; the unpolished one may still do.
             candidate = _finish(problem, found, build, check_outputs)
+        elif screen is not None:
+            fallbacks[len(candidates)] = found
         candidates.append(candidate)
-    good = [c for c in candidates if c.chain is not None]
-    if good:
-        return min(good, key=lambda c: c.skew).chain, candidates
+    queue = [(c.skew, k, c) for k, c in enumerate(candidates) if c.chain is not None]
+    heapq.heapify(queue)
+    while queue:
+        _, k, candidate = heapq.heappop(queue)
+        if screen is None:
+            return candidate.chain, candidates
+        verdict = screen(candidate.chain)
+        if verdict.clear:
+            return candidate.chain, candidates
+        candidate.chain = None
+        candidate.reason = f"inside a locking width ({verdict.summary()})"
+        if k in fallbacks:
+            # the polish may have pushed a ratio into a width the unpolished point is clear of
+            fallback = _finish(problem, fallbacks.pop(k), build, check_outputs)
+            if fallback.chain is not None:
+                candidates.append(fallback)
+                heapq.heappush(queue, (fallback.skew, len(candidates) - 1, fallback))
     return None, candidates
 
 
@@ -481,11 +566,15 @@ def _light_damping_mass_scale(masses: np.ndarray, stiffnesses: np.ndarray, beta:
     return max(1.0, beta**2 * w2_max / (4 * AUTO_DAMPING_RATIO**2))
 
 
-def _no_admissible_chain(argument, targets, n, ratio_bound, tol, extra, candidates):
+def _no_admissible_chain(argument, targets, n, ratio_bound, tol, harmonics, screened, extra,
+                         candidates):
+    integers = "odd integers" if harmonics == "odd" else "integers"
+    locking = (f", no mode pair inside its locking width under {screened}"
+               if screened is not None else "")
     return DesignError(
         f"`{argument}` = {_format(targets)} is not reachable: no {n}-mass chain was found with "
         f"every m_i/m_1 and k_i/k_1 in [{1 / ratio_bound:g}, {ratio_bound:g}], frequency "
-        f"ratios at least {tol:g} (relative) from odd integers and damping ratios "
+        f"ratios at least {tol:g} (relative) from {integers}{locking} and damping ratios "
         f"beta*omega_i/2 <= {LIGHT_DAMPING_LIMIT}{extra}; attempts: {_failure_summary(candidates)}"
     )
 
@@ -506,15 +595,26 @@ def _memoized(design):
         stored = disk.get(key)
         if not (isinstance(stored, dict) and ("error" in stored or "masses" in stored)):
             try:
-                chain = design(list(targets), **dict(options))
+                # a design's warnings (a chain left inside a locking width) are part of its
+                # result: kept with it and issued again on every call
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", AveragingValidityWarning)
+                    chain = design(list(targets), **dict(options))
                 stored = {"masses": chain.masses.tolist(),
-                          "stiffnesses": chain.stiffnesses.tolist(), "beta": chain.beta}
+                          "stiffnesses": chain.stiffnesses.tolist(), "beta": chain.beta,
+                          "warnings": list(dict.fromkeys(
+                              str(w.message) for w in caught
+                              if issubclass(w.category, AveragingValidityWarning)))}
+                for w in caught:
+                    if not issubclass(w.category, AveragingValidityWarning):
+                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
             except DesignError as exc:
                 stored = {"error": str(exc)}
             disk.put(key, stored)
         if "error" in stored:
             return stored["error"]
-        return np.array(stored["masses"]), np.array(stored["stiffnesses"]), float(stored["beta"])
+        return (np.array(stored["masses"]), np.array(stored["stiffnesses"]),
+                float(stored["beta"]), tuple(stored.get("warnings", ())))
 
     target_name = next(iter(inspect.signature(design).parameters))
 
@@ -537,7 +637,9 @@ def _memoized(design):
         found = cached(*key)
         if isinstance(found, str):
             raise DesignError(found)
-        masses, stiffnesses, beta = found
+        masses, stiffnesses, beta, issued = found
+        for message in issued:
+            warnings.warn(message, AveragingValidityWarning, stacklevel=2)
         kind = "q" if "eps" not in options else "q_tilde"
         return Chain(masses, stiffnesses, beta)._designed_for(kind, key[0], options.get("eps"))
 
@@ -545,22 +647,60 @@ def _memoized(design):
 
 
 def _widest_margin(design, targets, options, allowed=("all", "odd")):
-    """Run ``design`` with the first preferred ``(resonance_tol, harmonics)`` that works."""
-    error = None
-    for margin, harmonics in PREFERRED_RESONANCE_MARGINS:
-        if harmonics not in allowed:
-            continue
-        try:
-            return design(targets, resonance_tol=margin, harmonics=harmonics, **options)
-        except DesignError as exc:
-            error = exc
-    raise error
+    """Run ``design`` with the first preferred ``(resonance_tol, harmonics)`` that works.
+
+    With the locking-width screen on (``options["screen"]``), the margins are tried with
+    the screen required, and a last tier without any margin
+    (:data:`SCREENED_LAST_MARGIN`) follows them: the screen alone then decides whether a
+    chain near an integer ratio is admissible.  With ``"prefer"``, a target no clear chain
+    reaches gets the chain of the designer without the screen, with a warning.
+    """
+    preferred = [tier for tier in PREFERRED_RESONANCE_MARGINS if tier[1] in allowed]
+    passes = [(preferred, options["screen"])]
+    if options["screen"] != "off":
+        # every margin with the screen required first; only then, with "prefer", the
+        # margins again, accepting at the first that admits any chain the best it has
+        passes = [(preferred + [(SCREENED_LAST_MARGIN, allowed[-1])], "require")]
+        if options["screen"] == "prefer":
+            passes.append((preferred, "prefer"))
+    errors = []
+    for tiers, screen in passes:
+        for margin, harmonics in tiers:
+            try:
+                return design(targets, resonance_tol=margin, harmonics=harmonics,
+                              **{**options, "screen": screen})
+            except DesignError as exc:
+                last = exc
+        errors.append(last)
+    raise errors[0]   # the last margin of the first pass: its reasons include the screen's
+
+
+#: Values of the ``screen`` argument of the design functions.
+SCREEN_MODES = ("prefer", "require", "off")
+_LOCKED_REASON = "inside a locking width"
+
+
+def _solve_screened(problem: _Problem, build, check_outputs, mode, locking, **kwargs):
+    """:func:`_solve` under the screen ``mode`` (see :func:`design_for_q`)."""
+    if mode == "off":
+        return _solve(problem, build, check_outputs, **kwargs)
+    chain, candidates = _solve(problem, build, check_outputs, screen=locking, **kwargs)
+    if chain is None and mode == "prefer" and any(
+            (c.reason or "").startswith(_LOCKED_REASON) for c in candidates):
+        chain, _ = _solve(problem, build, check_outputs, **kwargs)
+        warnings.warn(
+            "no candidate chain is clear of locking: returning the least skewed one, with "
+            f"mode pairs inside their locking width ({locking(chain).summary()}); the paper's "
+            "independent-phase stability letters may not hold for it (see "
+            "saf_core.resonant.locking_screen; `screen`='require' refuses such a chain)",
+            AveragingValidityWarning, stacklevel=2)
+    return chain, candidates
 
 
 @_memoized
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
                  ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="odd",
-                 n_starts=12, seed=0) -> Chain:
+                 screen="prefer", n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose sign-forcing ratios ``q`` equal the targets.
 
     ``q_j = (Phi_{n,j+1} omega_1 / (Phi_{n1} omega_{j+1}))**2`` (the ``q`` after eq. 5,
@@ -587,13 +727,25 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     ratio_bound : float, optional
         Every ``m_i/m_1`` and ``k_i/k_1`` must lie in ``[1/ratio_bound, ratio_bound]``.
     resonance_tol : float, optional
-        No ``omega_j/omega_i`` may lie within this relative distance of an odd integer
-        (including 1, i.e. nearly repeated frequencies).  By default the first entry of
-        ``PREFERRED_RESONANCE_MARGINS`` that admits a chain: 20 % down to 2 % from every
-        integer, then the required minimum, 2 % from odd integers.
+        No ``omega_j/omega_i`` may lie within this relative distance of an integer of
+        ``harmonics`` (1 included, i.e. nearly repeated frequencies); 0 asks for no
+        margin, leaving near-integer ratios to the screen.  By default the first entry
+        of ``PREFERRED_RESONANCE_MARGINS`` that admits a chain (20 % down to 2 % from
+        every integer, then 2 % from odd integers) and, with ``screen``, finally no
+        margin.
     harmonics : {"odd", "all"}
-        With an explicit ``resonance_tol``: avoid odd integer ratios only (the minimum)
-        or every integer ratio.
+        With an explicit ``resonance_tol``: keep the margin from odd integer ratios
+        only or from every integer ratio.
+    screen : {"prefer", "require", "off"}, optional
+        The locking-width screen under sign forcing
+        (:func:`saf_core.resonant.locking_screen`, at any ``eps``: the verdict does not
+        depend on it).  ``"require"``: admit only chains with no mode pair inside its
+        locking width, else :class:`DesignError`.  ``"prefer"`` (default): the same,
+        but when no clear chain is found at any margin, return the chain ``"off"``
+        would and warn (``AveragingValidityWarning``, naming the locked pairs), so that
+        every target stays reachable.  ``"off"``: the margin is the only resonance
+        rule and the default stops at 2 % from odd integers (the designer before the
+        screen).
     n_starts : int, optional
         Number of deterministic starts of the search (the first is the uniform chain).
     seed : int, optional
@@ -609,7 +761,9 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     Raises
     ------
     DesignError
-        (a ``ValueError``) if no admissible chain realising ``q`` was found.
+        (a ``ValueError``) if no admissible chain realising ``q`` was found; the
+        message lists why each candidate was refused (for the screen: the pairs inside
+        their locking width, with their ratio, detuning and letters).
     ValueError
         For non-positive, non-finite or wrongly shaped ``q`` and bad options.
 
@@ -628,6 +782,19 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     >>> ch.frequency_ratio_resonances(0.02)
     []
 
+    The screen at work: the least skewed chain for ``q = (0.694, 1.328, 1.708)``
+    with 5 % from every integer puts ``omega_4/omega_3`` at 1.05, where modes 3 and
+    4 lock (mode 3's cycle loses the stability that eq. 7 gives it).  That chain is
+    refused and the design moves to the next margin:
+
+    >>> from saf_core.resonant import locking_screen
+    >>> old = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02, screen="off")
+    >>> round(float(old.omega[3] / old.omega[2]), 3), locking_screen(old, saf.SignForcing(1.0)).summary()
+    (1.05, 'modes 3-4 at 1:1 (2.73 decay rates, letters SS -> US)')
+    >>> new = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02)
+    >>> round(float(new.omega[3] / new.omega[2]), 3), locking_screen(new, saf.SignForcing(1.0)).clear
+    (1.2, True)
+
     A 3-DOF point of Fig. 6 with the fundamental frequency set to 1:
 
     >>> ch = saf.design_for_q([1.067, 0.422], beta=0.02, omega1=1.0)
@@ -636,10 +803,11 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     """
     _check_harmonics(harmonics)
     _check_beta(beta)
+    screen = as_choice(screen, "screen", SCREEN_MODES)
     if resonance_tol is None:
         return _widest_margin(design_for_q, q, dict(
             beta=beta, mass_scale=mass_scale, stiffness_scale=stiffness_scale, omega1=omega1,
-            ratio_bound=ratio_bound, n_starts=n_starts, seed=seed))
+            ratio_bound=ratio_bound, screen=screen, n_starts=n_starts, seed=seed))
     if harmonics not in ("odd", "all"):
         raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
     targets = as_positive_vector(q, "q")
@@ -706,20 +874,28 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
             return "targets not met to 1e-10"
         return None
 
-    chain, candidates = _solve(problem, build, check, n_starts=n_starts, seed=seed)
+    forcing = SignForcing(SCREEN_SIGN_EPS)
+
+    def locking(chain):
+        return _screened(_marked(chain, "q", targets), forcing)
+
+    chain, candidates = _solve_screened(problem, build, check, screen, locking,
+                                        n_starts=n_starts, seed=seed)
     if chain is None:
         extra = f" at beta={beta:g}"
         if math.isfinite(log_omega_max):
             extra += (" (a smaller `omega1` or `stiffness_scale`, or a larger `mass_scale`, "
                       "lowers the frequencies)")
-        raise _no_admissible_chain("q", targets, n, ratio_bound, tol, extra, candidates)
+        raise _no_admissible_chain("q", targets, n, ratio_bound, tol, harmonics,
+                                   "sign forcing" if screen != "off" else None, extra,
+                                   candidates)
     return chain
 
 
 @_memoized
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
                        ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="all",
-                       n_starts=12, seed=0) -> Chain:
+                       screen="prefer", x0=None, n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose Heaviside ratios ``q~`` equal the targets.
 
     ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3; :meth:`Chain.q_tilde`)
@@ -746,7 +922,14 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     free_max : float, optional
         Upper bound of the free entries, default 0.9 (a margin below 1).
     ratio_bound, resonance_tol, harmonics, n_starts, seed
-        As in :func:`design_for_q`; the default keeps every integer ratio at a distance.
+        As in :func:`design_for_q`; the preferred margins are those from every integer.
+    screen : {"prefer", "require", "off"}, optional
+        As in :func:`design_for_q`, with the screen under ``HeavisideForcing(eps, x0)``.
+    x0 : float, optional
+        Offset of the Heaviside forcing the chain is screened for.  The resonant flow
+        is unchanged when ``x0`` and every amplitude are scaled together, so only its
+        sign matters; by default a positive offset (``SCREEN_X0``), the case of the
+        paper and of the book (``x0 = 0.03``).
 
     Returns
     -------
@@ -777,10 +960,14 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     """
     _check_harmonics(harmonics)
     _check_beta(beta)
+    screen = as_choice(screen, "screen", SCREEN_MODES)
+    if x0 is not None:
+        x0 = as_finite_scalar(x0, "x0")
     if resonance_tol is None:
         return _widest_margin(design_for_q_tilde, q_tilde, dict(
             eps=eps, beta=beta, mass_scale=mass_scale, free_max=free_max,
-            ratio_bound=ratio_bound, n_starts=n_starts, seed=seed), allowed=("all",))
+            ratio_bound=ratio_bound, screen=screen, x0=x0, n_starts=n_starts, seed=seed),
+            allowed=("all",))
     if harmonics not in ("odd", "all"):
         raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
     targets = _as_targets_with_free(q_tilde, "q_tilde")
@@ -839,11 +1026,18 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
             return "a free entry above free_max"
         return None
 
-    chain, candidates = _solve(problem, build, check, n_starts=n_starts, seed=seed,
-                               prepare=prepare)
+    forcing = HeavisideForcing(eps, SCREEN_X0 if x0 is None else x0)
+
+    def locking(chain):
+        return _screened(_marked(chain, "q_tilde", targets, eps), forcing)
+
+    chain, candidates = _solve_screened(problem, build, check, screen, locking,
+                                        n_starts=n_starts, seed=seed, prepare=prepare)
     if chain is None:
         extra = f", free entries <= {free_max:g}, at eps={eps:g}, beta={beta:g}"
         if mass_scale is not None:
             extra += " (a larger `mass_scale` lowers the frequencies)"
-        raise _no_admissible_chain("q_tilde", targets, n, ratio_bound, tol, extra, candidates)
+        raise _no_admissible_chain("q_tilde", targets, n, ratio_bound, tol, harmonics,
+                                   f"Heaviside forcing (x0 {'> 0' if x0 is None else f'= {x0:g}'})"
+                                   if screen != "off" else None, extra, candidates)
     return chain

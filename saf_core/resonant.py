@@ -911,6 +911,97 @@ def resonance_clusters(rows) -> tuple:
     return tuple(sorted(tuple(sorted(g)) for g in groups.values() if len(g) >= 3))
 
 
+#: Largest ``p`` of the ratios ``p:r`` (``r <= p``) that :func:`locking_screen` examines:
+#: 1:1, 2:1, 3:1 and 3:2, the orders whose locked states the package has checked against
+#: the exact simulator (sign 1:1 and 3:1, Heaviside 1:1 and 2:1).
+SCREEN_ORDER = 3
+
+
+@dataclass(frozen=True)
+class LockingScreen:
+    """Verdict of :func:`locking_screen` on one chain under one forcing.
+
+    Attributes
+    ----------
+    clear : bool
+        No mode pair inside its locking width and no cluster of three or more locked modes:
+        the paper's independent-phase stability letters hold for this chain.
+    inside : tuple of NearResonance
+        The pairs inside their locking width (``prediction_holds`` False).
+    clusters : tuple of tuple
+        Groups of :func:`resonance_clusters` linked by near-1:1 pairs.
+    examined : ResultList of NearResonance
+        Every pair close enough to a low-order ratio to be examined.
+    """
+
+    clear: bool
+    inside: tuple
+    clusters: tuple
+    examined: ResultList
+
+    def summary(self) -> str:
+        """One line naming what makes the chain unclear (empty when it is clear)."""
+        parts = [f"modes {r.modes[0]}-{r.modes[1]} at {r.ratio[0]}:{r.ratio[1]} "
+                 f"({r.detuning_in_decay_rates:.3g} decay rates, letters {r.independent} -> "
+                 f"{r.resonant})" for r in self.inside]
+        parts += ["modes " + "-".join(map(str, group)) + " locked as a group"
+                  for group in self.clusters]
+        return "; ".join(parts)
+
+
+def locking_screen(chain: Chain, forcing, max_order: int = SCREEN_ORDER) -> LockingScreen:
+    """Whether any mode pair of ``chain`` lies inside its locking width.
+
+    The locking width of a pair (:attr:`NearResonance.locking_width`) is the largest
+    detuning ``|r omega_j - p omega_i|`` at which :class:`ResonantSlowFlow` gives the pair's
+    modes other stability letters than the paper's independent-phase criterion (eqs. 6-8
+    and Table 1 for sign forcing, Tables 3-4 for Heaviside forcing).  A pair is inside it
+    when the two answers differ at the chain's *own* detuning, so the screen compares them
+    there (:func:`near_resonances` with ``widths=False``: one locked-state search per
+    examined pair, no scan of the detuning) and adds the cluster check of
+    :func:`resonance_clusters`, where no pair analysis applies.  Clusters are formed from
+    the near-1:1 pairs only, as in the warning of :func:`saf_core.stability_code`: the
+    three-mode locking that motivates them was seen among modes within a few per cent of
+    each other, while a chain of a 3:1 and a 3:2 pair (widths measured near zero) is
+    ordinary in designed chains and is judged pair by pair.
+
+    The verdict does not depend on the size of the forcing where the flow has no scale of
+    its own: under sign forcing the resonant flow is unchanged when ``eps`` and every
+    amplitude are multiplied by the same factor (the averages of ``sign`` are of degree
+    0 in the amplitudes), so any ``eps`` gives the same verdict; under Heaviside forcing
+    ``(A, x0)`` scale together, so only ``eps``, ``beta`` and the sign of ``x0`` matter.
+
+    Parameters
+    ----------
+    chain : Chain
+    forcing : SignForcing or HeavisideForcing
+    max_order : int, optional
+        Largest ``p`` of the ratios examined, default :data:`SCREEN_ORDER`.
+
+    Returns
+    -------
+    LockingScreen
+
+    Examples
+    --------
+    A 2-DOF chain with ``omega_2/omega_1 = 1.05`` near ``q = 2``: the locked mode-1 cycle is
+    unstable where the paper's criterion calls both modes stable.
+
+    >>> import saf_core as saf
+    >>> from saf_core.resonant import locking_screen
+    >>> verdict = locking_screen(saf.two_dof_chain(1.05, 1.95, beta=0.02), saf.SignForcing(0.02))
+    >>> verdict.clear, verdict.summary()
+    (False, 'modes 1-2 at 1:1 (4.6 decay rates, letters SS -> US)')
+    >>> locking_screen(saf.two_dof_chain(1.05, 1.5, beta=0.02), saf.SignForcing(0.02)).clear
+    True
+    """
+    rows = near_resonances(chain, forcing, max_order, widths=False)
+    inside = tuple(row for row in rows if not row.prediction_holds)
+    clusters = resonance_clusters([row for row in rows if row.ratio == (1, 1)])
+    return LockingScreen(clear=not inside and not clusters, inside=inside, clusters=clusters,
+                         examined=rows)
+
+
 def resonant_stability_code(chain: Chain, forcing, max_order: int = 3) -> str:
     """Stability letter per mode with every near resonance accounted for.
 

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 import saf_core as saf
 from saf_core.design import _modal_log_derivatives
+from saf_core.resonant import locking_screen
 
 BETA = 0.02
 EPS = 0.05
@@ -58,7 +59,9 @@ def distance_to_odd(ratio):
     return float(np.min(np.abs(ratio / odd - 1)))
 
 
-def assert_admissible(ch, *, beta=BETA, bound=RATIO_BOUND, tol=RESONANCE_TOL):
+def assert_admissible(ch, forcing=None, *, beta=BETA, bound=RATIO_BOUND, tol=RESONANCE_TOL):
+    """Bounds, light damping, the locking-width screen and (``tol``) a margin from odd
+    integers: the paper's points keep the 2 % margin they had before the screen."""
     w, _ = modal_data(ch.masses, ch.stiffnesses)
     for name, values in (("mass", ch.masses), ("stiffness", ch.stiffnesses)):
         ratios = values / values[0]
@@ -67,6 +70,8 @@ def assert_admissible(ch, *, beta=BETA, bound=RATIO_BOUND, tol=RESONANCE_TOL):
         for j in range(i + 1, w.size):
             assert distance_to_odd(w[j] / w[i]) >= tol, (i + 1, j + 1, w[j] / w[i])
     assert np.all(beta * w / 2 <= 0.1), beta * w / 2
+    verdict = locking_screen(ch, saf.SignForcing(EPS) if forcing is None else forcing)
+    assert verdict.clear, verdict.summary()
 
 
 def designed(fn, *args, **kwargs):
@@ -109,7 +114,7 @@ def test_paper_q_tilde_points_are_reached(q2, q4):
     np.testing.assert_allclose(qt[[1, 3]], [q2, q4], rtol=RTOL, atol=0)
     # Modes 1 and 3 must not self-excite (trivial solution stable in them, Table 3).
     assert qt[0] <= saf.design.DEFAULT_FREE_MAX and qt[2] <= saf.design.DEFAULT_FREE_MAX
-    assert_admissible(ch)
+    assert_admissible(ch, saf.HeavisideForcing(EPS, 0.03))
 
 
 def test_constructors_delegate_to_the_design_functions():
@@ -278,6 +283,8 @@ def test_bad_q_tilde_is_rejected(q_tilde, message):
     (dict(beta=BETA, resonance_tol=0.5), r"`resonance_tol` must lie in"),
     (dict(beta=BETA, n_starts=0), r"`n_starts` must be a positive integer"),
     (dict(beta=BETA, seed=1.5), r"`seed` must be an integer"),
+    (dict(beta=BETA, screen="yes"), r"`screen` must be one of \('prefer', 'require', 'off'\)"),
+    (dict(beta=BETA, screen=False), r"`screen` must be one of"),
 ])
 def test_bad_options_are_rejected(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -288,6 +295,9 @@ def test_bad_options_are_rejected(kwargs, message):
     (dict(eps=0.0, beta=BETA), r"`eps` must be positive"),
     (dict(eps=EPS, beta=np.inf), r"`beta` must be positive"),
     (dict(eps=EPS, beta=BETA, free_max=-1), r"`free_max` must be positive"),
+    (dict(eps=EPS, beta=BETA, x0=np.nan), r"`x0` must be finite"),
+    (dict(eps=EPS, beta=BETA, x0="0.03"), r"`x0` must be a number"),
+    (dict(eps=EPS, beta=BETA, screen=1), r"`screen` must be one of"),
 ])
 def test_bad_q_tilde_options_are_rejected(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -338,3 +348,98 @@ def test_repeated_designs_are_cached_but_never_shared():
     second = saf.design_for_q((0.6, 0.3), beta=BETA)
     assert second is not first and not np.shares_memory(first.masses, second.masses)
     assert np.allclose(q_of(second), [0.6, 0.3], rtol=1e-10)
+
+
+# -- the locking-width screen ---------------------------------------------------------------
+# Chapter 7's first 4-DOF chain: before the screen the designer returned a chain with
+# omega_4/omega_3 = 1.05 (5 % from 1, the widest margin that admitted a chain), where
+# modes 3 and 4 lock and mode 3's cycle is unstable although eq. 7 calls it stable.
+LOCKED_Q = (0.694, 1.328, 1.708)
+
+
+@functools.cache
+def unscreened(q, **options):
+    return designed(saf.design_for_q, list(q), beta=BETA, screen="off", **options)
+
+
+def test_a_chain_inside_its_locking_width_is_refused():
+    old = unscreened(LOCKED_Q)
+    w, _ = modal_data(old.masses, old.stiffnesses)
+    assert abs(w[3] / w[2] - 1.05) < 1e-6
+    verdict = locking_screen(old, saf.SignForcing(EPS))
+    assert not verdict.clear and [r.modes for r in verdict.inside] == [(3, 4)]
+    assert verdict.inside[0].independent == "SS" and verdict.inside[0].resonant == "US"
+    new = q_design(LOCKED_Q)
+    np.testing.assert_allclose(q_of(new), LOCKED_Q, rtol=RTOL)
+    assert locking_screen(new, saf.SignForcing(EPS)).clear
+    assert not np.array_equal(new.masses, old.masses)
+
+
+def test_a_design_whose_every_candidate_is_locked_says_so():
+    # one start, 5 % from every integer: the only candidate is the locked chain above
+    with pytest.raises(saf.DesignError, match=r"no mode pair inside its locking width under "
+                       r"sign forcing.*inside a locking width \(modes 3-4 at 1:1"):
+        saf.design_for_q(list(LOCKED_Q), beta=BETA, resonance_tol=0.05, harmonics="all",
+                         n_starts=1, screen="require")
+    assert unscreened(LOCKED_Q, resonance_tol=0.05, harmonics="all", n_starts=1).n == 4
+
+
+def test_a_near_integer_chain_outside_its_width_is_kept_when_the_margin_is_relaxed():
+    # Without a margin the least skewed chain for Fig. 9's (0.1, 0.1) has omega_2/omega_1
+    # within 1 % of 3, which the old hard rule (2 % from odd integers) refused.  The 3:1
+    # pair's resonant flow at that detuning gives the paper's letters, so the screen
+    # admits it; the default still prefers the chain with a wide margin.
+    ch = designed(saf.design_for_q, [0.1, 0.1], beta=BETA, resonance_tol=0.0)
+    w, _ = modal_data(ch.masses, ch.stiffnesses)
+    assert abs(w[1] / w[0] / 3 - 1) < 0.01
+    assert (1, 2, 3) in ch.frequency_ratio_resonances(0.02)
+    verdict = locking_screen(ch, saf.SignForcing(EPS))
+    assert verdict.clear
+    (row,) = [r for r in verdict.examined if r.modes == (1, 2)]
+    assert row.ratio == (3, 1) and row.detuning_in_decay_rates < 1 and row.prediction_holds
+    np.testing.assert_allclose(q_of(ch), [0.1, 0.1], rtol=RTOL)
+    default = q_design((0.1, 0.1))
+    w, _ = modal_data(default.masses, default.stiffnesses)
+    assert distance_to_odd(w[1] / w[0]) >= 0.05
+
+
+@pytest.mark.parametrize("q", [(q,) for q in FIG2_Q] + FIG6_9_Q)
+def test_the_screen_leaves_the_paper_points_as_they_were(q):
+    """Every paper point passes the screen with the chain designed before it existed."""
+    np.testing.assert_array_equal(q_design(q).masses, unscreened(q).masses)
+    np.testing.assert_array_equal(q_design(q).stiffnesses, unscreened(q).stiffnesses)
+
+
+@pytest.mark.parametrize("q2, q4", FIG8_Q_TILDE)
+def test_the_screen_leaves_the_paper_q_tilde_points_as_they_were(q2, q4):
+    old = designed(saf.design_for_q_tilde, [None, q2, None, q4], eps=EPS, beta=BETA,
+                   screen="off")
+    np.testing.assert_array_equal(fig8_design(q2, q4).masses, old.masses)
+    np.testing.assert_array_equal(fig8_design(q2, q4).stiffnesses, old.stiffnesses)
+
+
+def test_the_sign_screen_does_not_depend_on_eps_and_the_heaviside_one_on_the_size_of_x0():
+    ch = saf.two_dof_chain(1.05, 1.95, beta=BETA)
+    verdicts = [locking_screen(ch, saf.SignForcing(eps)) for eps in (0.02, 1.0)]
+    assert [v.clear for v in verdicts] == [False, False]
+    assert verdicts[0].summary() == verdicts[1].summary()
+    ch = fig8_design(1.55, 1.55)
+    summaries = {locking_screen(ch, saf.HeavisideForcing(EPS, x0)).summary() for x0 in (0.03, 1.0)}
+    assert len(summaries) == 1
+
+
+def test_a_target_no_clear_chain_reaches_is_designed_with_a_warning_unless_required():
+    # chapter 4's (2.05, 1.2), just past the line q1 = 2 of Table 2: every candidate has
+    # omega_3/omega_2 within a few decay rates of 1, where mode 3 locks to mode 2
+    q = [2.05, 1.2]
+    with pytest.raises(saf.DesignError, match=r"inside a locking width \(modes 2-3 at 1:1"):
+        saf.design_for_q(q, beta=BETA, screen="require")
+    with pytest.warns(saf.AveragingValidityWarning, match=r"no candidate chain is clear of "
+                      r"locking.*modes 2-3 at 1:1.*letters SS -> SU"):
+        ch = saf.design_for_q(q, beta=BETA)
+    old = unscreened(tuple(q))
+    np.testing.assert_array_equal(ch.masses, old.masses)
+    np.testing.assert_array_equal(ch.stiffnesses, old.stiffnesses)
+    # the warning is part of the (cached) result: a second call issues it again
+    with pytest.warns(saf.AveragingValidityWarning, match="clear of locking"):
+        saf.design_for_q(q, beta=BETA)

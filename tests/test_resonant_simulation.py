@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.resonant import (ResonantSlowFlow, one_to_one_boundary, simulated_amplitudes,
-                               two_dof_chain, weakest_locked_state)
+from saf_core.resonant import (ResonantSlowFlow, locking_screen, near_resonances,
+                               one_to_one_boundary, simulated_amplitudes, two_dof_chain,
+                               weakest_locked_state)
 
 BETA, EPS = 0.02, 0.02
 SIGN = saf.SignForcing(EPS)
@@ -123,3 +124,26 @@ def test_three_mutually_near_modes_form_a_cluster_the_pair_flow_cannot_answer():
     res = saf.simulate(ch, SIGN, x, v, (0.0, T), t_eval=np.linspace(0.9 * T, T, 2000))
     end = saf.modal_amplitudes(res, ch).mean(axis=1)
     assert end[4] > end[5] > end[3] > 0.2 * end[4]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("q, clear", [(1.5, True), (1.95, False)])
+def test_the_designers_screen_agrees_with_the_locked_states_and_the_exact_motion(q, clear):
+    """One chain each side of the mode-1 locking width at omega_2/omega_1 = 1.05: the screen
+    (no detuning scan, the flow at the chain's own detuning) against the flow's locked
+    states and a run of the exact simulator from the locked mode-1 state."""
+    ch = two_dof_chain(1.05, q, BETA)
+    verdict = locking_screen(ch, SIGN)
+    assert verdict.clear is clear
+    assert saf.stability_code(ch, SIGN, check_resonances=False) == "SS"  # the paper's answer
+    flow = ResonantSlowFlow(ch, SIGN, (1, 2), (1, 1))
+    state = weakest_locked_state(flow, 1)
+    assert state.stable is clear
+    # the width found by scanning the detuning lies on the same side of the chain's own
+    (row,) = near_resonances(ch, SIGN, 1)
+    assert (row.detuning_in_decay_rates < row.locking_width) is not clear
+    end = simulated_amplitudes(ch, SIGN, state, 60 if clear else 150, factors=(1.0, 1.02))
+    if clear:   # stays on the locked mode-1 cycle
+        np.testing.assert_allclose(end, state.amplitudes, rtol=0.025)
+    else:       # leaves it for mode 2
+        assert end[1] > 2 * end[0]
