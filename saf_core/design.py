@@ -57,9 +57,9 @@ polished by SLSQP, minimising the skew along the manifold while keeping every
 frequency ratio inside the resonance-free band it started in; a final minimum-norm
 Newton step brings the targets to machine precision.  The least skewed candidate
 that passes an explicit check on the finished :class:`Chain` is returned.  The
-screen costs one locked-state search per examined pair (0.15-0.3 s CPU for a pair
-after the first call compiles the kernels), so it runs last, on the least skewed
-candidates first, and stops at the first clear one.
+screen costs one locked-state search per examined pair (about 0.15 s of CPU per pair
+under sign forcing, 0.3-0.5 s under Heaviside forcing, once the kernels are compiled),
+so it runs last, on the least skewed candidates first, and stops at the first clear one.
 """
 from __future__ import annotations
 

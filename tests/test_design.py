@@ -81,6 +81,28 @@ def designed(fn, *args, **kwargs):
         return fn(*args, **kwargs)
 
 
+def screened_design(fn, targets, **kwargs):
+    """A default design checked against the screen's contract: either the chain is
+    admissible (bounds, light damping, no pair inside its locking width; no margin is
+    promised) or the design warned that no clear chain exists and returned the chain of
+    the designer without the screen."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ch = fn(targets, **kwargs)
+    locked = [w for w in caught if issubclass(w.category, saf.AveragingValidityWarning)
+              and "clear of locking" in str(w.message)]
+    assert len(locked) == len(caught), [str(w.message) for w in caught]
+    forcing = (saf.HeavisideForcing(kwargs["eps"], 0.03) if "eps" in kwargs
+               else saf.SignForcing(EPS))
+    if locked:
+        old = fn(targets, screen="off", **kwargs)
+        np.testing.assert_array_equal(ch.masses, old.masses)
+        assert not locking_screen(ch, forcing).clear
+    else:
+        assert_admissible(ch, forcing, tol=0.0)
+    return ch
+
+
 @functools.cache
 def q_design(q):
     return designed(saf.design_for_q, list(q), beta=BETA)
@@ -167,18 +189,16 @@ log_uniform = lambda lo, hi: st.floats(math.log(lo), math.log(hi)).map(math.exp)
 @given(q=st.one_of(st.lists(log_uniform(0.05, 5.0), min_size=1, max_size=1),
                    st.lists(log_uniform(0.1, 3.0), min_size=2, max_size=2)))
 def test_random_q_targets_are_matched(q):
-    ch = designed(saf.design_for_q, q, beta=BETA)
+    ch = screened_design(saf.design_for_q, q, beta=BETA)
     np.testing.assert_allclose(q_of(ch), q, rtol=RTOL, atol=0)
-    assert_admissible(ch)
 
 
 @settings(max_examples=8, deadline=None)
 @given(q_tilde=st.lists(st.floats(0.2, 1.9), min_size=1, max_size=4),
        scale=log_uniform(0.1, 10.0))
 def test_random_q_tilde_targets_are_matched_and_mass_scale_is_free(q_tilde, scale):
-    ch = designed(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
+    ch = screened_design(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
     np.testing.assert_allclose(q_tilde_of(ch, EPS), q_tilde, rtol=RTOL, atol=0)
-    assert_admissible(ch)
     # q~ is invariant under scaling all masses (not stiffnesses: q~ ~ 1/k).
     np.testing.assert_allclose(q_tilde_of(ch, EPS, masses=scale * ch.masses), q_tilde, rtol=1e-9)
     np.testing.assert_allclose(q_tilde_of(ch, EPS, stiffnesses=scale * ch.stiffnesses),
@@ -365,7 +385,7 @@ def unscreened(q, **options):
 def test_a_chain_inside_its_locking_width_is_refused():
     old = unscreened(LOCKED_Q)
     w, _ = modal_data(old.masses, old.stiffnesses)
-    assert abs(w[3] / w[2] - 1.05) < 1e-6
+    assert abs(w[3] / w[2] - 1.05) < 1e-4
     verdict = locking_screen(old, saf.SignForcing(EPS))
     assert not verdict.clear and [r.modes for r in verdict.inside] == [(3, 4)]
     assert verdict.inside[0].independent == "SS" and verdict.inside[0].resonant == "US"

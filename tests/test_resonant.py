@@ -189,3 +189,28 @@ def test_near_resonances_bad_input():
         saf.near_resonances(ch, SIGN, max_order=0)
     with pytest.raises(ValueError, match="`chain`"):
         saf.near_resonances("chain", SIGN)
+
+
+def test_locking_screen_names_its_bad_arguments():
+    from saf_core.resonant import locking_screen
+
+    ch = two_dof_chain(1.05, 1.5, 0.02)
+    with pytest.raises(ValueError, match="`max_order`"):
+        locking_screen(ch, saf.SignForcing(0.02), max_order=0)
+    with pytest.raises(ValueError, match="`chain`"):
+        locking_screen("chain", saf.SignForcing(0.02))
+    with pytest.raises(ValueError, match="`forcing`"):
+        locking_screen(ch, 0.02)
+
+
+def test_locking_screen_reports_the_pairs_it_refuses():
+    from saf_core.resonant import locking_screen
+
+    verdict = locking_screen(two_dof_chain(1.05, 1.95, 0.02), saf.SignForcing(0.02))
+    assert not verdict.clear and verdict.clusters == ()
+    (row,) = verdict.inside
+    assert row.modes == (1, 2) and (row.independent, row.resonant) == ("SS", "US")
+    assert verdict.summary().startswith("modes 1-2 at 1:1 (")
+    clear = locking_screen(two_dof_chain(1.05, 1.5, 0.02), saf.SignForcing(0.02))
+    assert clear.clear and clear.inside == () and clear.summary() == ""
+    assert [r.modes for r in clear.examined] == [(1, 2)]

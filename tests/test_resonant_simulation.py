@@ -145,5 +145,6 @@ def test_the_designers_screen_agrees_with_the_locked_states_and_the_exact_motion
     end = simulated_amplitudes(ch, SIGN, state, 60 if clear else 150, factors=(1.0, 1.02))
     if clear:   # stays on the locked mode-1 cycle
         np.testing.assert_allclose(end, state.amplitudes, rtol=0.025)
-    else:       # leaves it for mode 2
-        assert end[1] > 2 * end[0]
+    else:       # leaves it for the locked mode-2 cycle
+        (mode2,) = [s for s in flow.locked_points() if s.dominant == 2 and s.stable]
+        np.testing.assert_allclose(end, mode2.amplitudes, rtol=0.02)
