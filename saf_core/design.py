@@ -11,7 +11,13 @@ picks, among the chains that hit the targets, the *least skewed* admissible one.
 Admissible means
 
 * every ratio ``m_i/m_1`` and ``k_i/k_1`` lies in ``[1/ratio_bound, ratio_bound]``;
-* no mode pair inside its locking width (the *screen*,
+* the frequency ratios keep the margin ``resonance_tol`` from the integers of
+  ``harmonics`` (odd: the square-wave sign forcing has odd harmonics; all: the offset
+  ``x0`` gives the Heaviside force even ones).  By default the widest margin of
+  ``PREFERRED_RESONANCE_MARGINS`` that admits a chain is used (20 % from every
+  integer down to 2 %, then 2 % from odd integers);
+* with ``screen="prefer"`` or ``"require"`` (opt-in; the default ``"off"`` skips it),
+  also no mode pair inside its locking width (the *screen*,
   :func:`saf_core.resonant.locking_screen`): near a ratio ``r omega_j ~ p omega_i``
   (1:1, 2:1, 3:1, 3:2) two modes can phase-lock, and the stability letters of the
   paper's independent-phase averaging (eqs. 6-8, Table 1; Tables 3-4) then no longer
@@ -22,18 +28,11 @@ Admissible means
   ``eps`` (amplitudes proportional to it, rates unchanged), so the verdict holds for
   every ``eps``.  Heaviside forcing is screened at the design's ``eps`` and a positive
   offset ``x0`` (only its sign matters: ``x0`` and the amplitudes scale together), or at
-  the ``x0`` given;
-* the frequency ratios keep the margin ``resonance_tol`` from the integers of
-  ``harmonics`` (odd: the square-wave sign forcing has odd harmonics; all: the offset
-  ``x0`` gives the Heaviside force even ones).  The margin is a *preference* layered
-  over the screen: by default the widest margin of ``PREFERRED_RESONANCE_MARGINS``
-  that admits a chain is used (20 % from every integer down to 2 %, then 2 % from odd
-  integers), and when none does, a last tier with no margin at all
+  the ``x0`` given.  With the screen on, the margin becomes a *preference* layered over
+  it: after the preferred margins, a last tier with no margin at all
   (``SCREENED_LAST_MARGIN``) leaves the decision to the screen.  When even that finds
-  no clear chain, ``screen="prefer"`` (the default) returns the chain the designer
-  without the screen returns and warns (``AveragingValidityWarning``); ``"require"``
-  raises :class:`DesignError`.  With ``screen="off"`` the margin is the only resonance
-  rule and the last tier is dropped (the designer before the screen);
+  no clear chain, ``"prefer"`` returns the chain of ``"off"`` and warns
+  (``AveragingValidityWarning``); ``"require"`` raises :class:`DesignError`;
 * every mode lightly damped, ``beta*omega_i/2 <= LIGHT_DAMPING_LIMIT`` (the
   assumption behind the averaging of eq. 2), so :class:`~saf_core.chain.Chain`
   issues no warning.  Scaling all masses lowers every frequency and changes neither
@@ -44,10 +43,18 @@ Admissible means
 *Least skewed* means the smallest Euclidean norm of the log ratios
 ``log(m_i/m_1)``, ``log(k_i/k_1)`` (``i >= 2``) -- the uniform chain scores 0.
 The optimum often lies on a constraint, typically a frequency ratio exactly
-``resonance_tol`` away from a resonant integer.  A candidate that keeps the margin
-is the one the designer returned before the screen existed; the screen only rejects
-it when a pair lies inside its locking width, so every such earlier design is kept
+``resonance_tol`` away from a resonant integer.  With the screen on, a candidate
+that keeps the margin is the one ``"off"`` returns; the screen only rejects it when a
+pair lies inside its locking width, so every ``"off"`` design that passes is kept
 bitwise.
+
+Why the screen is off by default: on the book's 693 design points it changes the
+chain of 34, and of 12 cells of the committed simulated maps
+(``book/data/maps_*.parquet``, whose resimulation redesigns every cell).  The book's
+regression references (``tests/notebook_references``) and those maps would all have
+to be regenerated and reviewed first; the default becomes ``"prefer"`` once that is
+done.  Until then every default design is bitwise the chain of the designer without
+the screen.
 
 Method: targets and constraints are expressed in log parameters, where ``q`` and
 ``q~`` depend smoothly on the parameters through the eigenvalues and the tip
@@ -700,7 +707,7 @@ def _solve_screened(problem: _Problem, build, check_outputs, mode, locking, **kw
 @_memoized
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
                  ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="odd",
-                 screen="prefer", n_starts=12, seed=0) -> Chain:
+                 screen="off", n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose sign-forcing ratios ``q`` equal the targets.
 
     ``q_j = (Phi_{n,j+1} omega_1 / (Phi_{n1} omega_{j+1}))**2`` (the ``q`` after eq. 5,
@@ -736,16 +743,19 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     harmonics : {"odd", "all"}
         With an explicit ``resonance_tol``: keep the margin from odd integer ratios
         only or from every integer ratio.
-    screen : {"prefer", "require", "off"}, optional
+    screen : {"off", "prefer", "require"}, optional
         The locking-width screen under sign forcing
         (:func:`saf_core.resonant.locking_screen`, at any ``eps``: the verdict does not
-        depend on it).  ``"require"``: admit only chains with no mode pair inside its
-        locking width, else :class:`DesignError`.  ``"prefer"`` (default): the same,
-        but when no clear chain is found at any margin, return the chain ``"off"``
-        would and warn (``AveragingValidityWarning``, naming the locked pairs), so that
-        every target stays reachable.  ``"off"``: the margin is the only resonance
-        rule and the default stops at 2 % from odd integers (the designer before the
-        screen).
+        depend on it).  ``"off"`` (default): the margin is the only resonance rule and
+        the default stops at 2 % from odd integers -- the designer before the screen,
+        bitwise.  ``"require"``: admit only chains with no mode pair inside its
+        locking width, else :class:`DesignError`.  ``"prefer"``: the same, but when no
+        clear chain is found at any margin, return the chain ``"off"`` would and warn
+        (``AveragingValidityWarning``, naming the locked pairs), so that every target
+        stays reachable.  The screen is opt-in for now because it changes the chain of
+        34 of the book's 693 design points and 12 cells of its committed simulated
+        maps, whose references must be regenerated and reviewed before the default can
+        become ``"prefer"``.
     n_starts : int, optional
         Number of deterministic starts of the search (the first is the uniform chain).
     seed : int, optional
@@ -782,16 +792,17 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     >>> ch.frequency_ratio_resonances(0.02)
     []
 
-    The screen at work: the least skewed chain for ``q = (0.694, 1.328, 1.708)``
-    with 5 % from every integer puts ``omega_4/omega_3`` at 1.05, where modes 3 and
-    4 lock (mode 3's cycle loses the stability that eq. 7 gives it).  That chain is
-    refused and the design moves to the next margin:
+    The screen at work: by default (``screen="off"``) the least skewed chain for
+    ``q = (0.694, 1.328, 1.708)`` keeps 5 % from every integer and puts
+    ``omega_4/omega_3`` at 1.05, where modes 3 and 4 lock (mode 3's cycle loses the
+    stability that eq. 7 gives it).  With ``screen="prefer"`` that chain is refused
+    and the design moves to the next margin:
 
     >>> from saf_core.resonant import locking_screen
-    >>> old = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02, screen="off")
+    >>> old = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02)
     >>> round(float(old.omega[3] / old.omega[2]), 3), locking_screen(old, saf.SignForcing(1.0)).summary()
     (1.05, 'modes 3-4 at 1:1 (2.73 decay rates, letters SS -> US)')
-    >>> new = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02)
+    >>> new = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02, screen="prefer")
     >>> round(float(new.omega[3] / new.omega[2]), 3), locking_screen(new, saf.SignForcing(1.0)).clear
     (1.2, True)
 
@@ -895,7 +906,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
 @_memoized
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
                        ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="all",
-                       screen="prefer", x0=None, n_starts=12, seed=0) -> Chain:
+                       screen="off", x0=None, n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose Heaviside ratios ``q~`` equal the targets.
 
     ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3; :meth:`Chain.q_tilde`)
@@ -923,8 +934,9 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
         Upper bound of the free entries, default 0.9 (a margin below 1).
     ratio_bound, resonance_tol, harmonics, n_starts, seed
         As in :func:`design_for_q`; the preferred margins are those from every integer.
-    screen : {"prefer", "require", "off"}, optional
-        As in :func:`design_for_q`, with the screen under ``HeavisideForcing(eps, x0)``.
+    screen : {"off", "prefer", "require"}, optional
+        As in :func:`design_for_q` (default ``"off"``, the designer before the screen),
+        with the screen under ``HeavisideForcing(eps, x0)``.
     x0 : float, optional
         Offset of the Heaviside forcing the chain is screened for.  The resonant flow
         is unchanged when ``x0`` and every amplitude are scaled together, so only its

@@ -59,9 +59,11 @@ def distance_to_odd(ratio):
     return float(np.min(np.abs(ratio / odd - 1)))
 
 
-def assert_admissible(ch, forcing=None, *, beta=BETA, bound=RATIO_BOUND, tol=RESONANCE_TOL):
-    """Bounds, light damping, the locking-width screen and (``tol``) a margin from odd
-    integers: the paper's points keep the 2 % margin they had before the screen."""
+def assert_admissible(ch, forcing=None, *, beta=BETA, bound=RATIO_BOUND, tol=RESONANCE_TOL,
+                      screened=True):
+    """Bounds, light damping, (``tol``) a margin from odd integers and (``screened``) the
+    locking-width screen: the paper's points pass the screen with the 2 % margin of the
+    designer without it."""
     w, _ = modal_data(ch.masses, ch.stiffnesses)
     for name, values in (("mass", ch.masses), ("stiffness", ch.stiffnesses)):
         ratios = values / values[0]
@@ -70,6 +72,8 @@ def assert_admissible(ch, forcing=None, *, beta=BETA, bound=RATIO_BOUND, tol=RES
         for j in range(i + 1, w.size):
             assert distance_to_odd(w[j] / w[i]) >= tol, (i + 1, j + 1, w[j] / w[i])
     assert np.all(beta * w / 2 <= 0.1), beta * w / 2
+    if not screened:
+        return
     verdict = locking_screen(ch, saf.SignForcing(EPS) if forcing is None else forcing)
     assert verdict.clear, verdict.summary()
 
@@ -82,13 +86,13 @@ def designed(fn, *args, **kwargs):
 
 
 def screened_design(fn, targets, **kwargs):
-    """A default design checked against the screen's contract: either the chain is
-    admissible (bounds, light damping, no pair inside its locking width; no margin is
-    promised) or the design warned that no clear chain exists and returned the chain of
+    """A design with ``screen="prefer"`` checked against the screen's contract: either the
+    chain is admissible (bounds, light damping, no pair inside its locking width; no margin
+    is promised) or the design warned that no clear chain exists and returned the chain of
     the designer without the screen."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ch = fn(targets, **kwargs)
+        ch = fn(targets, screen="prefer", **kwargs)
     locked = [w for w in caught if issubclass(w.category, saf.AveragingValidityWarning)
               and "clear of locking" in str(w.message)]
     assert len(locked) == len(caught), [str(w.message) for w in caught]
@@ -111,6 +115,11 @@ def q_design(q):
 @functools.cache
 def fig8_design(q2, q4):
     return designed(saf.design_for_q_tilde, [None, q2, None, q4], eps=EPS, beta=BETA)
+
+
+@functools.cache
+def q_design_screened(q):
+    return designed(saf.design_for_q, list(q), beta=BETA, screen="prefer")
 
 
 def log_skew(ch):
@@ -189,6 +198,9 @@ log_uniform = lambda lo, hi: st.floats(math.log(lo), math.log(hi)).map(math.exp)
 @given(q=st.one_of(st.lists(log_uniform(0.05, 5.0), min_size=1, max_size=1),
                    st.lists(log_uniform(0.1, 3.0), min_size=2, max_size=2)))
 def test_random_q_targets_are_matched(q):
+    ch = designed(saf.design_for_q, q, beta=BETA)   # the default: no screen, 2 % margin
+    np.testing.assert_allclose(q_of(ch), q, rtol=RTOL, atol=0)
+    assert_admissible(ch, screened=False)
     ch = screened_design(saf.design_for_q, q, beta=BETA)
     np.testing.assert_allclose(q_of(ch), q, rtol=RTOL, atol=0)
 
@@ -197,6 +209,9 @@ def test_random_q_targets_are_matched(q):
 @given(q_tilde=st.lists(st.floats(0.2, 1.9), min_size=1, max_size=4),
        scale=log_uniform(0.1, 10.0))
 def test_random_q_tilde_targets_are_matched_and_mass_scale_is_free(q_tilde, scale):
+    default = designed(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
+    np.testing.assert_allclose(q_tilde_of(default, EPS), q_tilde, rtol=RTOL, atol=0)
+    assert_admissible(default, screened=False)
     ch = screened_design(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
     np.testing.assert_allclose(q_tilde_of(ch, EPS), q_tilde, rtol=RTOL, atol=0)
     # q~ is invariant under scaling all masses (not stiffnesses: q~ ~ 1/k).
@@ -389,7 +404,7 @@ def test_a_chain_inside_its_locking_width_is_refused():
     verdict = locking_screen(old, saf.SignForcing(EPS))
     assert not verdict.clear and [r.modes for r in verdict.inside] == [(3, 4)]
     assert verdict.inside[0].independent == "SS" and verdict.inside[0].resonant == "US"
-    new = q_design(LOCKED_Q)
+    new = q_design_screened(LOCKED_Q)
     np.testing.assert_allclose(q_of(new), LOCKED_Q, rtol=RTOL)
     assert locking_screen(new, saf.SignForcing(EPS)).clear
     assert not np.array_equal(new.masses, old.masses)
@@ -409,7 +424,8 @@ def test_a_near_integer_chain_outside_its_width_is_kept_when_the_margin_is_relax
     # within 1 % of 3, which the old hard rule (2 % from odd integers) refused.  The 3:1
     # pair's resonant flow at that detuning gives the paper's letters, so the screen
     # admits it; the default still prefers the chain with a wide margin.
-    ch = designed(saf.design_for_q, [0.1, 0.1], beta=BETA, resonance_tol=0.0)
+    ch = designed(saf.design_for_q, [0.1, 0.1], beta=BETA, resonance_tol=0.0,
+                  screen="prefer")
     w, _ = modal_data(ch.masses, ch.stiffnesses)
     assert abs(w[1] / w[0] / 3 - 1) < 0.01
     assert (1, 2, 3) in ch.frequency_ratio_resonances(0.02)
@@ -418,24 +434,26 @@ def test_a_near_integer_chain_outside_its_width_is_kept_when_the_margin_is_relax
     (row,) = [r for r in verdict.examined if r.modes == (1, 2)]
     assert row.ratio == (3, 1) and row.detuning_in_decay_rates < 1 and row.prediction_holds
     np.testing.assert_allclose(q_of(ch), [0.1, 0.1], rtol=RTOL)
-    default = q_design((0.1, 0.1))
-    w, _ = modal_data(default.masses, default.stiffnesses)
+    preferred = q_design_screened((0.1, 0.1))
+    w, _ = modal_data(preferred.masses, preferred.stiffnesses)
     assert distance_to_odd(w[1] / w[0]) >= 0.05
 
 
 @pytest.mark.parametrize("q", [(q,) for q in FIG2_Q] + FIG6_9_Q)
 def test_the_screen_leaves_the_paper_points_as_they_were(q):
-    """Every paper point passes the screen with the chain designed before it existed."""
-    np.testing.assert_array_equal(q_design(q).masses, unscreened(q).masses)
-    np.testing.assert_array_equal(q_design(q).stiffnesses, unscreened(q).stiffnesses)
+    """Every paper point passes the screen with the chain designed without it."""
+    np.testing.assert_array_equal(q_design_screened(q).masses, unscreened(q).masses)
+    np.testing.assert_array_equal(q_design_screened(q).stiffnesses, unscreened(q).stiffnesses)
 
 
 @pytest.mark.parametrize("q2, q4", FIG8_Q_TILDE)
 def test_the_screen_leaves_the_paper_q_tilde_points_as_they_were(q2, q4):
     old = designed(saf.design_for_q_tilde, [None, q2, None, q4], eps=EPS, beta=BETA,
                    screen="off")
-    np.testing.assert_array_equal(fig8_design(q2, q4).masses, old.masses)
-    np.testing.assert_array_equal(fig8_design(q2, q4).stiffnesses, old.stiffnesses)
+    new = designed(saf.design_for_q_tilde, [None, q2, None, q4], eps=EPS, beta=BETA,
+                   screen="prefer")
+    np.testing.assert_array_equal(new.masses, old.masses)
+    np.testing.assert_array_equal(new.stiffnesses, old.stiffnesses)
 
 
 def test_the_sign_screen_does_not_depend_on_eps_and_the_heaviside_one_on_the_size_of_x0():
@@ -456,10 +474,29 @@ def test_a_target_no_clear_chain_reaches_is_designed_with_a_warning_unless_requi
         saf.design_for_q(q, beta=BETA, screen="require")
     with pytest.warns(saf.AveragingValidityWarning, match=r"no candidate chain is clear of "
                       r"locking.*modes 2-3 at 1:1.*letters SS -> SU"):
-        ch = saf.design_for_q(q, beta=BETA)
+        ch = saf.design_for_q(q, beta=BETA, screen="prefer")
     old = unscreened(tuple(q))
     np.testing.assert_array_equal(ch.masses, old.masses)
     np.testing.assert_array_equal(ch.stiffnesses, old.stiffnesses)
     # the warning is part of the (cached) result: a second call issues it again
     with pytest.warns(saf.AveragingValidityWarning, match="clear of locking"):
-        saf.design_for_q(q, beta=BETA)
+        saf.design_for_q(q, beta=BETA, screen="prefer")
+
+
+@pytest.mark.parametrize("fn, targets, kwargs", [
+    (saf.design_for_q, LOCKED_Q, dict(beta=BETA)),         # "prefer" moves off 1.05
+    (saf.design_for_q, (2.05, 1.2), dict(beta=BETA)),      # "prefer" warns
+    (saf.design_for_q, (1.14, 1.19), dict(beta=BETA)),     # "prefer" keeps it
+    (saf.design_for_q_tilde, (None, 1.66, None, 1.23), dict(eps=EPS, beta=BETA)),
+])
+def test_the_default_is_the_designer_without_the_screen(fn, targets, kwargs):
+    """Until the book's references and maps are regenerated under the screen, every
+    default design is bitwise the chain of ``screen="off"``, silently, including the
+    targets where ``"prefer"`` returns another chain or warns."""
+    default = designed(fn, list(targets), **kwargs)
+    off = designed(fn, list(targets), screen="off", **kwargs)
+    for name in ("masses", "stiffnesses"):
+        np.testing.assert_array_equal(getattr(default, name), getattr(off, name))
+    assert default.beta == off.beta
+    if targets == LOCKED_Q:
+        assert not np.array_equal(default.masses, q_design_screened(LOCKED_Q).masses)
