@@ -11,34 +11,44 @@ simulation (:func:`saf_core.basins.basin_fractions`); the cells run through
 dask cluster.
 
 Each cell is then *classified*: ``agree`` when the modes reached are exactly the
-modes predicted stable; otherwise one or more reasons (column ``reason``):
+modes predicted stable; otherwise one or more reasons (column ``reason``), each the
+outcome of a direct test on the cell's own runs:
 
 ``"tiny basin"``
-    a predicted-stable mode that no sampled initial condition reached, although
-    initial conditions started close to its limit cycle stay there: its basin
-    exists but holds less than about ``3/n_ics`` of the sampled ball;
+    a predicted-stable mode that no sampled initial condition reached, although at
+    least half of ``probe_ics`` initial conditions started close to its limit cycle
+    (:data:`PROBE_SPREAD`) stay there: its basin exists but holds less than about
+    ``3/n_ics`` of the sampled ball;
+``"amplitude off"``
+    runs (of the study, or probes of a missing mode) that end passing every test of
+    mode ``k``'s label but the amplitude (frequency within ``freq_rtol`` of
+    ``omega_k``, every other mode at most ``other_factor`` times its forced response)
+    with ``A_k`` more than the label's ``amp_rtol`` (10 %) from the first-order
+    prediction ``A_k*``, and that stay there: continued for
+    :data:`CONTINUE` of the time limit, no modal amplitude moves by more than
+    :data:`DRIFT` of the largest.  They sit on mode ``k``'s limit cycle, which
+    first-order averaging places elsewhere (column ``amplitude_ratio``: median
+    ``A_k/A_k*`` of those runs);
+``"slow transient"``
+    runs labelled 0 at the time limit (or probes of a missing mode) that are still
+    moving: continued for :data:`CONTINUE` of the time limit, they reach a label or
+    some modal amplitude moves by more than :data:`DRIFT` of the largest; or a reached
+    mode that the prediction calls unstable, where the runs labelled with it leave it
+    when continued to the time limit without the settle rule (the label had settled
+    on a transient), or whose instability is too weak to show within the time limit:
+    fewer than :data:`SLOW_EFOLDS` e-foldings (column ``efolds``), where runs put on
+    weakly unstable cycles were measured to need more than that to leave them;
 ``"near resonance"``
     none of the direct tests explains the difference, and some frequency ratio
     ``omega_j/omega_i`` lies within :data:`NEAR_RESONANCE` (relative) of a harmonic
     of the forcing (:func:`resonance_margin`), where the passive modes are forced
     strongly and exchange energy in a way first-order averaging ignores;
-``"slow transient"``
-    labels not settled by the time limit; or a reached mode that the prediction
-    calls unstable, where the runs labelled with it leave it when continued to the
-    time limit without the settle rule (the label had settled on a transient), or
-    whose instability is so weak (fewer than :data:`SLOW_EFOLDS` e-foldings over
-    the time limit) that no run could show it;
-``"amplitude off"``
-    runs that end oscillating at the frequency of one mode ``k`` (within the label's
-    ``freq_rtol``) with that mode dominant, but with an amplitude further than the
-    label's ``amp_rtol`` (10 %) from the first-order prediction ``A_k*``: settled on
-    the mode's limit cycle, which first-order averaging places elsewhere (column
-    ``amplitude_ratio``: median ``A_k/A_k*`` of those runs);
 ``"unexplained"``
     none of the above.
 
-Initial conditions labelled 0 (not settled, mixed) or -1 (diverged) are reported
-with a reason too, even when the modes reached agree.
+Initial conditions labelled 0 (mixed, not on one mode's cycle) or -1 (diverged) are
+reported with a reason too, even when the modes reached agree.  The continuation
+checks run on at most ``probe_ics`` of the runs concerned.
 """
 from __future__ import annotations
 
@@ -51,7 +61,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .basins import InitialConditions, basin_fractions, slowest_decay_time
+from .basins import (InitialConditions, LimitCycleLabeller, _labels_from, basin_fractions,
+                     slowest_decay_time)
 from .chain import Chain
 from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from .forcing import HeavisideForcing, SignForcing
@@ -63,7 +74,18 @@ from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 #: cells that the direct tests below leave unexplained.
 NEAR_RESONANCE = 0.11
 #: A predicted instability with fewer e-foldings than this over the time limit is slow.
-SLOW_EFOLDS = 3.0
+#: Measured (``tools/slow_efolds_evidence.py``, output ``book/data/maps_slow_efolds.json``,
+#: on the 10 x 10 and 8 x 8 maps): runs still on a predicted-unstable cycle at the time
+#: limit of 40 decay times that left it later (by 120) took 7.4-18.5 e-foldings, all in
+#: cells whose time limit holds 7.3; in every cell whose time limit holds 10.9 or more
+#: no such run ever left.  Any value in (7.3, 10.9] separates the two.
+SLOW_EFOLDS = 10.0
+#: Continuation of the checks for "amplitude off" and "slow transient", as a fraction of
+#: the time limit, and the relative amplitude change that counts as still moving.  The
+#: instantaneous modal amplitudes of a settled cycle ripple: by up to 2 % under sign
+#: forcing and 6 % on the Heaviside cycles near q~ = 2 (tests/test_simulated_maps.py).
+CONTINUE = 0.25
+DRIFT = 0.1
 #: Relative spread of the probe initial conditions around a limit cycle (tiny-basin test).
 PROBE_SPREAD = 0.05
 REASONS = ("tiny basin", "near resonance", "slow transient", "amplitude off", "unexplained")
@@ -103,18 +125,67 @@ def _probe_ics(ch: Chain, forcing, mode: int, n: int, seed: int) -> InitialCondi
                              radius=2 * float(np.linalg.norm(A, axis=1).max()), scheme="probe")
 
 
-def _off_prediction(ch: Chain, bf, A_star, freq_rtol: float):
-    """Runs labelled 0 that oscillate at some ``omega_k`` with mode ``k`` dominant
-    (relative to ``A_j*``): a mask and the median ``A_k/A_k*`` over them (NaN if none)."""
-    w = ch.omega
-    scale = np.where(np.isfinite(A_star), A_star, np.inf)
-    rel = bf.amplitudes / scale
-    k = np.argmax(rel, axis=1)
+def _off_prediction(ch: Chain, forcing, bf, amp_rtol: float, freq_rtol: float,
+                    other_factor: float):
+    """Runs labelled 0 that pass every test of the label of some mode ``k`` but the
+    amplitude one (frequency within ``freq_rtol`` of ``omega_k``, every other mode at
+    most ``other_factor`` times its forced response), with ``|A_k/A_k* - 1| >
+    amp_rtol``: the mask and each run's ratio ``A_k/A_k*`` (NaN outside the mask)."""
+    labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
+    k = _labels_from(bf.amplitudes, bf.frequency, labeller._A_star, labeller._levels,
+                     ch.omega, math.inf, freq_rtol, other_factor)
+    ratio = np.full(k.size, np.nan)
+    on = k > 0
+    ratio[on] = bf.amplitudes[on, k[on] - 1] / labeller._A_star[k[on] - 1]
     with np.errstate(invalid="ignore"):
-        on_freq = np.abs(bf.frequency / w[k] - 1) <= freq_rtol
-    off = (bf.labels == 0) & on_freq & np.isfinite(scale[k])
-    ratio = float(np.median(rel[off, k[off]])) if off.any() else math.nan
-    return off, ratio
+        off = (bf.labels == 0) & on & (np.abs(ratio - 1) > amp_rtol)
+    return off, np.where(off, ratio, np.nan)
+
+
+def _subset(ics: InitialConditions, idx) -> InitialConditions:
+    return InitialConditions(x=ics.x[idx], v=ics.v[idx], amplitudes=ics.amplitudes[idx],
+                             phases=ics.phases[idx], radius=ics.radius, scheme=ics.scheme)
+
+
+def _continued(ch: Chain, forcing, bf, idx, options: dict, t_max: float):
+    """Continue the runs ``idx`` of ``bf`` from the time limit ``t_max`` to
+    ``(1 + CONTINUE) t_max`` without the settle rule (rerun from their initial
+    conditions).  Returns, per run, the largest change of a modal amplitude relative to
+    the largest amplitude at ``t_max``, and the label at the end."""
+    idx = np.asarray(idx, dtype=int)
+    if idx.size == 0:
+        return np.zeros(0), np.zeros(0, dtype=np.int64)
+    longer = basin_fractions(ch, forcing, ics=_subset(bf.initial, idx),
+                             **{**options, "settle": False, "t_max": (1 + CONTINUE) * t_max})
+    before = bf.amplitudes[idx]
+    drift = np.max(np.abs(longer.amplitudes - before), axis=1) / np.max(before, axis=1)
+    return drift, longer.labels
+
+
+def _still_moving(ch: Chain, forcing, bf, idx, options: dict, t_max: float) -> np.ndarray:
+    """Per run ``idx`` of ``bf`` (labelled 0 at the time limit ``t_max``): True when,
+    continued for ``CONTINUE t_max`` (:func:`_continued`), it gets a label (a cycle,
+    or diverged) or some modal amplitude moves by more than ``DRIFT``."""
+    drift, labels = _continued(ch, forcing, bf, idx, options, t_max)
+    return (drift > DRIFT) | (labels != 0)
+
+
+def _label0_reasons(ch, forcing, bf, off, options, settings, limit, near) -> set:
+    """Reasons for the runs of ``bf`` labelled 0 or -1 (``off`` from :func:`_off_prediction`),
+    from at most ``limit`` continued runs of each kind."""
+    reasons = set()
+    t_max = settings["t_max"]
+    off_idx = np.flatnonzero(off)[:limit]
+    rest_idx = np.flatnonzero((bf.labels == 0) & ~off)[:limit]
+    moving = _still_moving(ch, forcing, bf, np.concatenate([off_idx, rest_idx]), options, t_max)
+    off_moving, rest_moving = moving[:off_idx.size], moving[off_idx.size:]
+    if np.any(~off_moving):
+        reasons.add("amplitude off")
+    if np.any(off_moving) or np.any(rest_moving):
+        reasons.add("slow transient")
+    if np.any(~rest_moving) or np.any(bf.labels == -1):
+        reasons.add("near resonance" if near else "unexplained")
+    return reasons
 
 
 @dataclass(frozen=True)
@@ -159,44 +230,48 @@ class MapCellStudy:
         unsettled = float(np.mean((bf.labels == 0) & ~bf.settled))
         growth = axial_eigenvalues(ch, forcing)
         reasons = set()
-        probe_hits = {}
+        probe_hits, efolds = {}, {}
+        amp_rtol = settings.get("amp_rtol", 0.1)
+        freq_rtol = settings.get("freq_rtol", 0.01)
+        other_factor = settings.get("other_factor", 3.0)
+        ratios = []
         for k in sorted(missing):
             ics = _probe_ics(ch, forcing, k, self.probe_ics, self.seed + k)
             probe = basin_fractions(ch, forcing, ics=ics, **options)
             probe_hits[k] = probe.fractions[k]
             if probe.fractions[k] >= 0.5:
                 reasons.add("tiny basin")
-            elif np.any((probe.labels == 0) & ~probe.settled):
-                reasons.add("slow transient")
-            elif near:
-                reasons.add("near resonance")
-            else:
-                reasons.add("unexplained")
+                continue
+            # Probes that left for another mode: that cycle does not attract here.
+            if np.any((probe.labels > 0) & (probe.labels != k)):
+                reasons.add("near resonance" if near else "unexplained")
+            p_off, p_ratio = _off_prediction(ch, forcing, probe, amp_rtol, freq_rtol,
+                                            other_factor)
+            reasons |= _label0_reasons(ch, forcing, probe, p_off, options, settings,
+                                       self.probe_ics, near)
+            ratios.append(p_ratio[p_off])
         for k in sorted(extra):
             # Run the initial conditions labelled k without the settle rule to the time
             # limit: if they leave, the label had settled on a transient.
             idx = np.flatnonzero(bf.labels == k)[:self.probe_ics]
-            ics = InitialConditions(x=bf.initial.x[idx], v=bf.initial.v[idx],
-                                    amplitudes=bf.initial.amplitudes[idx],
-                                    phases=bf.initial.phases[idx], radius=bf.initial.radius,
-                                    scheme=bf.initial.scheme)
-            long = basin_fractions(ch, forcing, ics=ics, **{**options, "settle": False})
+            long = basin_fractions(ch, forcing, ics=_subset(bf.initial, idx),
+                                   **{**options, "settle": False})
             probe_hits[k] = long.fractions[k]
             rate = float(np.nanmax(growth[k - 1])) if np.any(np.isfinite(growth[k - 1])) else 0.0
-            if long.fractions[k] < 0.5 or rate * settings["t_max"] * tau < SLOW_EFOLDS:
+            efolds[k] = rate * settings["t_max"] * tau
+            if long.fractions[k] < 0.5 or efolds[k] < SLOW_EFOLDS:
                 reasons.add("slow transient")
             elif near:
                 reasons.add("near resonance")
             else:
                 reasons.add("unexplained")
-        off, amp_ratio = _off_prediction(ch, bf, A_star=bf.A_star,
-                                         freq_rtol=settings.get("freq_rtol", 0.01))
-        if off.any():
-            reasons.add("amplitude off")
-        rest = (bf.labels == -1) | ((bf.labels == 0) & ~off)
-        if rest.any():
-            reasons.add("slow transient" if np.any(rest & ~bf.settled & (bf.labels == 0)) else
-                        "near resonance" if near else "unexplained")
+        off, off_ratio = _off_prediction(ch, forcing, bf, amp_rtol, freq_rtol, other_factor)
+        if np.any(bf.labels <= 0):
+            reasons |= _label0_reasons(ch, forcing, bf, off, options, settings,
+                                       self.probe_ics, near)
+        ratios.insert(0, off_ratio[off])
+        ratios = np.concatenate(ratios)
+        amp_ratio = float(np.median(ratios)) if ratios.size else math.nan
         row.update({
             "predicted": _modes_text(predicted), "agree": not missing and not extra,
             "missing": _modes_text(missing), "extra": _modes_text(extra),
@@ -204,6 +279,7 @@ class MapCellStudy:
             "unsettled": unsettled, "amplitude_off": float(np.mean(off)),
             "amplitude_ratio": amp_ratio, "resonance_margin": margin,
             "probe_fraction": ";".join(f"{k}:{v:g}" for k, v in probe_hits.items()),
+            "efolds": ";".join(f"{k}:{v:.3g}" for k, v in efolds.items()),
             "t_mean": float(np.mean(bf.t_final) / tau), "beta": ch.beta,
             "seconds": time.perf_counter() - start,
         })
@@ -298,7 +374,8 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
 
     ``store`` (Parquet or CSV) makes the run resumable; its settings are written to
     :func:`settings_path` and a store made with other settings is refused.  The
-    JSON also records the wall time and the machine's worker count of the last run.
+    JSON also records the last run: wall and CPU time (CPU only with the sweep's own
+    process pool), worker count, load average at start and end, and the code version.
 
     Returns
     -------
@@ -317,7 +394,8 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
         else:   # claim the store for these settings before the first cell is written
             Path(store).parent.mkdir(parents=True, exist_ok=True)
             meta.write_text(json.dumps({"settings": settings.to_dict()}, indent=1) + "\n")
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), _cpu_seconds()
+    load = _load_average()
     frame = sweep(settings.points(), settings.builder(), settings.study(), names=settings.names,
                   executor=executor, n_workers=n_workers, store=store, progress=progress)
     if meta is not None:
@@ -327,10 +405,46 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
         meta.write_text(json.dumps({
             "settings": settings.to_dict(), "cells": int(len(frame)),
             "last_run_seconds": round(time.perf_counter() - start, 1),
+            "last_run_cpu_seconds": round(_cpu_seconds() - cpu, 1) if executor is None else None,
             "last_run_workers": n_workers or os.cpu_count(),
+            "last_run_load_average": [load, _load_average()],
             "last_run_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
+            "computed_with": _code_version(),
         }, indent=1) + "\n")
     return frame
+
+
+def _cpu_seconds() -> float:
+    """CPU time (user + system) of this process and its finished children (the workers
+    of a process pool the sweep made and shut down)."""
+    import resource
+
+    own, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _load_average():
+    import os
+
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:  # pragma: no cover - not on this platform
+        return None
+
+
+def _code_version() -> str:
+    """``git describe`` of the package's checkout (commit, ``-dirty`` if edited), else
+    the installed version."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"],
+                             cwd=Path(__file__).resolve().parent, capture_output=True,
+                             text=True, timeout=10, check=True)
+        return "saf_core at commit " + out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        from .sweeps import _saf_version
+        return "saf_core " + _saf_version()
 
 
 def read_map(store):
@@ -338,7 +452,7 @@ def read_map(store):
     frame = read_store(store)
     if frame.empty:
         raise ValueError(f"`store` {str(store)!r} holds no simulated map")
-    for c in ("predicted", "missing", "extra", "reason", "probe_fraction"):
+    for c in ("predicted", "missing", "extra", "reason", "probe_fraction", "efolds"):
         if c in frame.columns:
             frame[c] = frame[c].fillna("").astype(str)
     meta = json.loads(settings_path(store).read_text())

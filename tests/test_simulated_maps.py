@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from concurrent.futures import ThreadPoolExecutor
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,9 +12,11 @@ import pytest
 import saf_core as saf
 from saf_core import _disk_cache
 from saf_core._switched import build_switched_system, switched_system
-from saf_core.simulated_maps import (MapCellStudy, MapSettings, agreement_summary,
-                                     cell_centres, read_map, resimulate, resonance_margin,
-                                     settings_path, simulated_map)
+from saf_core.simulated_maps import (DRIFT, SLOW_EFOLDS, MapCellStudy, MapSettings,
+                                     _continued, _label0_reasons, _off_prediction,
+                                     _probe_ics, _still_moving,
+                                     agreement_summary, cell_centres, read_map, resimulate,
+                                     resonance_margin, settings_path, simulated_map)
 
 SIGN = saf.SignForcing(0.02)
 
@@ -61,6 +64,85 @@ def test_unreached_stable_mode_is_a_tiny_basin():
     assert not row["agree"] and row["missing"]
     assert row["reason"] == "tiny basin"
     assert all(float(v.split(":")[1]) >= 0.5 for v in row["probe_fraction"].split(";"))
+
+
+def test_amplitude_off_needs_ratio_beyond_amp_rtol():
+    # A run labelled 0 counts as "amplitude off" only when it passes every test of mode
+    # k's label but the amplitude (frequency of omega_k, the other mode at its forced
+    # level) and A_k/A_k* is more than amp_rtol (10 %) from 1: at 0.98 the amplitude
+    # agrees and the run is labelled 0 for another reason.
+    ch = saf.design_for_q([1.6], beta=0.02)
+    labeller = saf.LimitCycleLabeller(ch, SIGN)
+    A1, A2 = labeller._A_star
+    quiet2, quiet1 = labeller._levels[0, 1], labeller._levels[1, 0]
+    w1, w2 = ch.omega
+    runs = SimpleNamespace(
+        labels=np.array([0, 0, 0, 0, 1, 0, 0, 0]),
+        amplitudes=np.array([[0.98 * A1, quiet2], [1.3 * A1, quiet2], [0.7 * A1, 0.0],
+                             [1.3 * A1, 0.0], [1.3 * A1, 0.0], [quiet1, 1.25 * A2],
+                             [1.095 * A1, 0.0], [1.3 * A1, 10 * quiet2]]),
+        frequency=np.array([w1, w1, 1.005 * w1, 1.5 * w1, w1, w2, w1, w1]))
+    off, ratio = _off_prediction(ch, SIGN, runs, amp_rtol=0.1, freq_rtol=0.01, other_factor=3.0)
+    # in order: amplitude within 10 %, off, off, wrong frequency, labelled, off (mode 2),
+    # within 10 %, other mode far above its forced level (a mixed state)
+    assert off.tolist() == [False, True, True, False, False, True, False, False]
+    np.testing.assert_allclose(ratio[off], [1.3, 0.7, 1.25])
+    assert np.isnan(ratio[~off]).all()
+
+
+def test_continuation_tells_transients_from_settled_states():
+    # Stopped after two decay times, most runs from the sampled ball not yet on a cycle
+    # are still on their way: continued for a quarter more, they reach a label or move
+    # by more than DRIFT.  Runs on a limit cycle after 40 decay times move by less (the
+    # ripple of the instantaneous modal amplitudes), so DRIFT separates the two.
+    ch = saf.design_for_q([1.6, 1.6], beta=0.02)
+    opts = {"n_workers": 1, "progress": False}
+    short = {**opts, "window": 0.5}
+    early = saf.basin_fractions(ch, SIGN, n_ics=8, seed=1, t_max=2.0, settle=False, **short)
+    on_the_way = np.flatnonzero(early.labels == 0)
+    assert on_the_way.size >= 4
+    moving = _still_moving(ch, SIGN, early, on_the_way, short, t_max=2.0)
+    assert moving.sum() > on_the_way.size / 2
+    late = saf.basin_fractions(ch, SIGN, n_ics=4, seed=1, settle=False, **opts)
+    assert (late.labels > 0).all()
+    drift, labels = _continued(ch, SIGN, late, [0, 1, 2, 3], opts, t_max=40.0)
+    assert (drift < DRIFT).all() and labels.tolist() == late.labels.tolist()
+
+
+def test_missing_mode_whose_probes_settle_off_amplitude_is_amplitude_off():
+    # Near q~2 = 2 no sampled run reaches mode 2's cycle at the first-order amplitude, and
+    # the probes started on it end at about 1.3 A_2* with every other test of the label
+    # passed, and stay there when continued: "amplitude off", not "slow transient".
+    heav = saf.HeavisideForcing(0.05, 0.03)
+    ch = saf.design_for_q_tilde([None, 1.9375, None, 1.3125], eps=0.05, beta=0.02)
+    opts = {"n_workers": 1, "progress": False}
+    probe = saf.basin_fractions(ch, heav, ics=_probe_ics(ch, heav, 2, 4, seed=2), **opts)
+    assert probe.fractions[2] < 0.5          # not a tiny basin
+    off, ratio = _off_prediction(ch, heav, probe, amp_rtol=0.1, freq_rtol=0.01,
+                                 other_factor=3.0)
+    assert off.all() and (ratio > 1.2).all()
+    drift, labels = _continued(ch, heav, probe, np.arange(4), opts, t_max=40.0)
+    assert (drift < DRIFT).all() and (labels == 0).all()
+    reasons = _label0_reasons(ch, heav, probe, off, opts, MapCellStudy().settings(), 4,
+                              near=True)
+    assert reasons == {"amplitude off"}
+
+
+def test_slow_efolds_threshold_is_what_was_measured():
+    # tools/slow_efolds_evidence.py: runs still on a predicted-unstable cycle at the time
+    # limit left it later only in cells with few e-foldings in the time limit, never in
+    # cells with more; the threshold must lie between the two.
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "book" / "data" / "maps_slow_efolds.json"
+    evidence = json.loads(path.read_text())
+    summary = evidence["summary"]
+    assert summary["late_departures"] >= 3
+    assert summary["slow_efolds_lower_bound"] < SLOW_EFOLDS <= summary["slow_efolds_upper_bound"]
+    late = [r for r in evidence["runs"] if r["left"] and r["t_leave"] > 40.0]
+    assert max(r["efolds_in_time_limit"] for r in late) == pytest.approx(
+        summary["slow_efolds_lower_bound"], abs=0.01)
+    assert min(r["efolds_to_leave"] for r in late) > summary["slow_efolds_lower_bound"]
 
 
 def test_map_store_resumes_refuses_other_settings_and_resimulates(tmp_path):

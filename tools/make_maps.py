@@ -17,7 +17,7 @@ from saf_core.simulated_maps import MapSettings, agreement_summary, simulated_ma
 
 REPO = Path(__file__).resolve().parents[1]
 GRIDS = {
-    "full": {"sign": {"n_cells": 10, "n_ics": 200}, "heaviside": {"n_cells": 8, "n_ics": 200}},
+    "full": {"sign": {"n_cells": 30, "n_ics": 200}, "heaviside": {"n_cells": 30, "n_ics": 200}},
     "ci": {"sign": {"n_cells": 2, "n_ics": 40}, "heaviside": {"n_cells": 2, "n_ics": 40}},
 }
 
