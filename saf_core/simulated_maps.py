@@ -433,15 +433,19 @@ def _load_average():
 
 
 def _code_version() -> str:
-    """``git describe`` of the package's checkout (commit, ``-dirty`` if edited), else
-    the installed version."""
+    """The commit of the package's checkout (``+ edits`` when ``saf_core/`` differs from
+    it), else the installed version."""
     import subprocess
 
+    here = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"],
-                             cwd=Path(__file__).resolve().parent, capture_output=True,
-                             text=True, timeout=10, check=True)
-        return "saf_core at commit " + out.stdout.strip()
+        run = lambda *a: subprocess.run(["git", *a], cwd=here, capture_output=True,  # noqa: E731
+                                        text=True, timeout=10)
+        commit = run("rev-parse", "--short=12", "HEAD")
+        if commit.returncode != 0:
+            raise OSError(commit.stderr)
+        edited = run("diff", "--quiet", "HEAD", "--", ".").returncode != 0
+        return f"saf_core at commit {commit.stdout.strip()}" + (" + edits" if edited else "")
     except (OSError, subprocess.SubprocessError):
         from .sweeps import _saf_version
         return "saf_core " + _saf_version()
