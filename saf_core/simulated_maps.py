@@ -316,6 +316,9 @@ class MapSettings:
     eps: float = 0.02          # sign forcing; the Heaviside plane uses 0.05 (chapter 5)
     x0: float = 0.03
     options: dict = field(default_factory=dict)
+    #: Extra keyword arguments of the design function (e.g. fewer ``n_starts`` for the
+    #: ci coarse grid: other, equally admissible chains, found faster).
+    design: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.plane not in PLANES:
@@ -347,8 +350,9 @@ class MapSettings:
 
     def builder(self):
         if self.plane == "sign":
-            return ChainFromQ(beta=self.beta, eps=self.eps)
-        return ChainFromQTilde(n=4, modes=(2, 4), eps=self.eps, beta=self.beta, x0=self.x0)
+            return ChainFromQ(beta=self.beta, eps=self.eps, design=dict(self.design))
+        return ChainFromQTilde(n=4, modes=(2, 4), eps=self.eps, beta=self.beta, x0=self.x0,
+                               design=dict(self.design))
 
     def study(self) -> MapCellStudy:
         return MapCellStudy(n_ics=self.n_ics, seed=self.seed, probe_ics=self.probe_ics,
@@ -361,6 +365,29 @@ class MapSettings:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+#: The coarse grid of the ci build (``make maps MAPS=ci`` and the chapters at
+#: ``FIDELITY=ci``): 3 x 3 cells, 40 initial conditions and 4 probes per cell, designs
+#: from 3 starts instead of 12 (other admissible chains than the full map's).
+CI_GRID = {"n_cells": 3, "n_ics": 40, "probe_ics": 4, "design": {"n_starts": 3}}
+
+
+def coarse_map(plane: str):
+    """The ci coarse grid of ``plane`` (:data:`CI_GRID`), computed in this process:
+    ``(frame, MapSettings)``.
+
+    Examples
+    --------
+    >>> from saf_core.simulated_maps import coarse_map
+    >>> frame, settings = coarse_map("sign")          # doctest: +SKIP
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    settings = MapSettings.for_plane(plane, **CI_GRID)
+    with ThreadPoolExecutor(1) as pool:
+        frame = simulated_map(settings, executor=pool, progress=False)
+    return frame, settings
 
 
 def settings_path(store) -> Path:
@@ -388,7 +415,11 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
         meta = settings_path(store)
         if meta.exists():
             old = json.loads(meta.read_text()).get("settings")
-            if old != settings.to_dict():
+            try:    # settings written before a field was added have its default
+                same = MapSettings(**old) == settings
+            except (TypeError, ValueError):
+                same = False
+            if not same:
                 raise ValueError(f"`store` {str(store)!r} was made with other settings "
                                  f"({old}); remove it and {meta.name}, or choose another file")
         else:   # claim the store for these settings before the first cell is written
