@@ -1,62 +1,101 @@
-"""Simulated stability maps: throughput of the per-cell basin studies.
+"""Simulated stability maps: what a 30 x 30 x 200 map costs, designs and simulation apart.
 
-Rows (``python -m benchmarks bench_maps``):
+Rows (``python -m benchmarks bench_maps``), every one measured in this run:
 
-* a 4 x 4 sign-forcing grid with 200 initial conditions per cell (3200 simulations
-  plus the classification's probes) on 2 worker processes, designs first computed
-  (cold disk cache), then the same grid again with the designs from the disk cache;
-  both extrapolated linearly to the 30 x 30 target (180,000 simulations).  Goal:
-  <= 10 min on 2 cores.  Read with the control row of ``bench_simulate``.
-* the ci coarse grid (``make maps MAPS=ci``: 2 x 2 cells per plane, 40 ICs) with cold
-  designs.  Goal: <= 30 s.
+* **design part**: the chains of a sample of cells of the 30 x 30 sign grid (every
+  ``STRIDE``-th cell), designed with an empty disk cache on 2 worker processes, against
+  the same designs on 1 worker (baseline);
+* **simulation part**: the basin studies and classification of the same cells (200
+  initial conditions each, designs now cached), 2 workers against 1;
+* the **ci coarse grid** of one plane (``coarse_map``, computed in-process as the chapters
+  do at ``FIDELITY=ci``), designs computed.
+
+Each row gives wall time, CPU time (user + system of this process and its finished
+worker processes) and the load average, and extrapolates the 2-worker time linearly to
+the 900 cells of the 30 x 30 target (goal <= 10 min on 2 cores, both parts together; ci
+goal <= 30 s).  Wall times on a shared machine follow the load; CPU time does not.
 """
 from __future__ import annotations
 
 import os
+import resource
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from saf_core.simulated_maps import MapSettings, simulated_map
+from saf_core.simulated_maps import MapSettings, coarse_map, simulated_map
 
 TARGET_CELLS = 900
+#: Every STRIDE-th cell of the 30 x 30 grid (row-major): 900 / 45 = 20 cells.
+STRIDE = 45
 
 
-def _timed(settings, workers):
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    own, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _timed(fn):
+    load = os.getloadavg()[0]
+    wall, cpu = time.perf_counter(), _cpu()
+    fn()
+    return time.perf_counter() - wall, _cpu() - cpu, (load + os.getloadavg()[0]) / 2
+
+
+def _design_all(points, builder, workers):
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        simulated_map(settings, executor=pool, progress=False)
-    return time.perf_counter() - t0
+        list(pool.map(_design_one, [builder] * len(points), points))
+
+
+def _design_one(builder, point):
+    try:
+        builder(point)
+    except ValueError:      # an unreachable cell costs its search too
+        pass
+
+
+def _studies(settings, points, workers):
+    from saf_core.sweeps import sweep
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        sweep(points, settings.builder(), settings.study(), names=settings.names,
+              executor=pool, store=None, progress=False)
+
+
+def _row(name, two, one, cells):
+    (w2, c2, l2), (w1, c1, l1) = two, one
+    per = w2 / cells * TARGET_CELLS / 60
+    return dict(name=name, value=w2, baseline=w1, ratio=w1 / w2,
+                note=(f"{cells} cells: 2 workers {w2:.1f} s wall / {c2:.1f} s CPU (load {l2:.1f}), "
+                      f"1 worker {w1:.1f} s / {c1:.1f} s CPU (load {l1:.1f}); "
+                      f"30x30 at 2 workers ~{per:.1f} min wall, "
+                      f"{c2 / cells * TARGET_CELLS / 60:.1f} CPU-min"))
 
 
 def run():
     rows = []
     old = os.environ.get("SAF_CACHE_DIR")
+    settings = MapSettings.for_plane("sign", n_cells=30, n_ics=200)
+    points = settings.points()[::STRIDE]
     try:
-        with tempfile.TemporaryDirectory() as cache:
-            os.environ["SAF_CACHE_DIR"] = cache       # inherited by the worker processes
-            settings = MapSettings.for_plane("sign", n_cells=4, n_ics=200)
-            cells = settings.n_cells**2
-            cold = _timed(settings, 2)
-            warm = _timed(settings, 2)
-            rows.append(dict(
-                name="map 4x4 sign, 200 ICs/cell, 2 workers", value=warm, baseline=cold,
-                ratio=cold / warm,
-                note=(f"designs computed: {cold:.1f} s ({cold / cells:.2f} s/cell -> 30x30 "
-                      f"~{cold / cells * TARGET_CELLS / 60:.0f} min); designs cached: {warm:.1f} s "
-                      f"({warm / cells:.2f} s/cell -> 30x30 ~{warm / cells * TARGET_CELLS / 60:.1f}"
-                      " min) (goal <= 10 min)")))
-        with tempfile.TemporaryDirectory() as cache:
-            os.environ["SAF_CACHE_DIR"] = cache
-            t0 = time.perf_counter()
-            for plane in ("sign", "heaviside"):
-                s = MapSettings.for_plane(plane, n_cells=2, n_ics=40)
-                with ProcessPoolExecutor(max_workers=2) as pool:
-                    simulated_map(s, executor=pool, progress=False)
-            ci = time.perf_counter() - t0
-            rows.append(dict(name="map ci coarse grid (2x2 per plane, 40 ICs)", value=ci,
+        with tempfile.TemporaryDirectory() as cold1, tempfile.TemporaryDirectory() as cold2:
+            os.environ["SAF_CACHE_DIR"] = cold1      # inherited by the worker processes
+            one = _timed(lambda: _design_all(points, settings.builder(), 1))
+            os.environ["SAF_CACHE_DIR"] = cold2
+            two = _timed(lambda: _design_all(points, settings.builder(), 2))
+            rows.append(_row("map 30x30 sign: design part (sample)", two, one, len(points)))
+            # designs now in cold2: the studies alone
+            one = _timed(lambda: _studies(settings, points, 1))
+            two = _timed(lambda: _studies(settings, points, 2))
+            rows.append(_row("map 30x30 sign: simulation part (sample, 200 ICs)", two, one,
+                             len(points)))
+        with tempfile.TemporaryDirectory() as cold:
+            os.environ["SAF_CACHE_DIR"] = cold
+            wall, cpu, load = _timed(lambda: coarse_map("sign"))
+            rows.append(dict(name="map ci coarse grid (sign, 3x3, 40 ICs)", value=wall,
                              baseline=float("nan"), ratio=float("nan"),
-                             note=f"{ci:.1f} s with designs computed, 2 workers (goal <= 30 s)"))
+                             note=(f"{wall:.1f} s wall / {cpu:.1f} s CPU (load {load:.1f}), "
+                                   "designs computed, in-process (goal <= 30 s)")))
     finally:
         if old is None:
             os.environ.pop("SAF_CACHE_DIR", None)
@@ -67,4 +106,4 @@ def run():
 
 if __name__ == "__main__":
     for row in run():
-        print(f"{row['name']:<48} {row['note']}")
+        print(f"{row['name']:<52} {row['note']}")

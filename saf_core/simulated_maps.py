@@ -367,14 +367,18 @@ class MapSettings:
         return dataclasses.asdict(self)
 
 
-#: The coarse grid of the ci build (``make maps MAPS=ci`` and the chapters at
-#: ``FIDELITY=ci``): 3 x 3 cells, 40 initial conditions and 4 probes per cell, designs
-#: from 3 starts instead of 12 (other admissible chains than the full map's).
-CI_GRID = {"n_cells": 3, "n_ics": 40, "probe_ics": 4, "design": {"n_starts": 3}}
+#: The coarse grids of the ci build (``make maps MAPS=ci`` and the chapters at
+#: ``FIDELITY=ci``), per plane: 3 x 3 cells, 4 probes per cell, designs from 3 starts
+#: instead of 12 (other admissible chains than the full map's); 40 initial conditions per
+#: sign cell, 20 per Heaviside cell (whose runs near q~ = 1 settle slowly: 42 s of CPU
+#: with 40).
+CI_GRID = {"sign": {"n_cells": 3, "n_ics": 40, "probe_ics": 4, "design": {"n_starts": 3}},
+           "heaviside": {"n_cells": 3, "n_ics": 20, "probe_ics": 4, "design": {"n_starts": 3}}}
 
 
 def coarse_map(plane: str):
-    """The ci coarse grid of ``plane`` (:data:`CI_GRID`), computed in this process:
+    """The ci coarse grid of ``plane`` (:data:`CI_GRID`), computed in this process (one
+    thread, as a notebook of the ci build runs next to another):
     ``(frame, MapSettings)``.
 
     Examples
@@ -384,7 +388,9 @@ def coarse_map(plane: str):
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    settings = MapSettings.for_plane(plane, **CI_GRID)
+    if plane not in CI_GRID:
+        raise ValueError(f"`plane` must be one of {tuple(CI_GRID)}, got {plane!r}")
+    settings = MapSettings.for_plane(plane, **CI_GRID[plane])
     with ThreadPoolExecutor(1) as pool:
         frame = simulated_map(settings, executor=pool, progress=False)
     return frame, settings

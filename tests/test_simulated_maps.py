@@ -12,9 +12,9 @@ import pytest
 import saf_core as saf
 from saf_core import _disk_cache
 from saf_core._switched import build_switched_system, switched_system
-from saf_core.simulated_maps import (DRIFT, SLOW_EFOLDS, MapCellStudy, MapSettings,
-                                     _continued, _label0_reasons, _off_prediction,
-                                     _probe_ics, _still_moving,
+from saf_core.simulated_maps import (CI_GRID, DRIFT, SLOW_EFOLDS, MapCellStudy,
+                                     MapSettings, _continued, _label0_reasons,
+                                     _off_prediction, _probe_ics, _still_moving,
                                      agreement_summary, cell_centres, read_map, resimulate,
                                      resonance_margin, settings_path, simulated_map)
 
@@ -252,7 +252,8 @@ def test_make_maps_ci_grid_end_to_end(tmp_path):
     assert make_maps.main(["--fidelity", "ci", "--planes", "sign", "--workers", "1",
                            "--out-dir", str(tmp_path)]) == 0
     frame, settings = read_map(tmp_path / "maps_sign.parquet")
-    assert settings.n_cells == 2 and len(frame) == 4
+    assert settings == MapSettings.for_plane("sign", **CI_GRID["sign"])
+    assert settings.n_cells == 3 and len(frame) == 9
     # every cell's prediction is Table 1 from its q values alone
     for _, row in frame.iterrows():
         assert row["code"] == saf.stability_code_from_q([row["q1"], row["q2"]])

@@ -2,7 +2,9 @@
 
 ``--fidelity full`` writes the stores the book reads, ``book/data/maps_sign.parquet``
 and ``book/data/maps_heaviside.parquet``, each with its settings in a ``.json`` next to
-it (commit both).  ``--fidelity ci`` computes a coarse grid into ``_build/maps-ci/``.
+it (commit both).  ``--fidelity ci`` computes the coarse grid of the ci build
+(``saf_core.simulated_maps.CI_GRID``, also what chapters 4 and 5 compute at
+``FIDELITY=ci``) into ``_build/maps-ci/``.
 Runs are resumable: interrupt and rerun the same command to finish the missing cells.
 Designs are cached on disk (``SAF_CACHE_DIR``), so a rerun after a code change that
 leaves the design module alone only re-simulates.
@@ -13,12 +15,12 @@ import argparse
 import time
 from pathlib import Path
 
-from saf_core.simulated_maps import MapSettings, agreement_summary, simulated_map
+from saf_core.simulated_maps import CI_GRID, MapSettings, agreement_summary, simulated_map
 
 REPO = Path(__file__).resolve().parents[1]
 GRIDS = {
     "full": {"sign": {"n_cells": 30, "n_ics": 200}, "heaviside": {"n_cells": 30, "n_ics": 200}},
-    "ci": {"sign": {"n_cells": 2, "n_ics": 40}, "heaviside": {"n_cells": 2, "n_ics": 40}},
+    "ci": CI_GRID,
 }
 
 
