@@ -7,8 +7,8 @@ Rows (``python -m benchmarks bench_maps``), every one measured in this run:
   the same designs on 1 worker (baseline);
 * **simulation part**: the basin studies and classification of the same cells (200
   initial conditions each, designs now cached), 2 workers against 1;
-* the **ci coarse grid** of one plane (``coarse_map``, computed in-process as the chapters
-  do at ``FIDELITY=ci``), designs computed.
+* the **ci coarse grid** of each plane (``coarse_map``, computed in-process as the
+  chapters do at ``FIDELITY=ci``), designs computed.
 
 Each row gives wall time, CPU time (user + system of this process and its finished
 worker processes) and the load average, and extrapolates the 2-worker time linearly to
@@ -26,8 +26,9 @@ from concurrent.futures import ProcessPoolExecutor
 from saf_core.simulated_maps import MapSettings, coarse_map, simulated_map
 
 TARGET_CELLS = 900
-#: Every STRIDE-th cell of the 30 x 30 grid (row-major): 900 / 45 = 20 cells.
-STRIDE = 45
+#: Every STRIDE-th cell of the 30 x 30 grid (row-major; 97 is prime to 30, so the 10
+#: cells spread over rows and columns).
+STRIDE = 97
 
 
 def _cpu() -> float:
@@ -89,10 +90,11 @@ def run():
             two = _timed(lambda: _studies(settings, points, 2))
             rows.append(_row("map 30x30 sign: simulation part (sample, 200 ICs)", two, one,
                              len(points)))
-        with tempfile.TemporaryDirectory() as cold:
-            os.environ["SAF_CACHE_DIR"] = cold
-            wall, cpu, load = _timed(lambda: coarse_map("sign"))
-            rows.append(dict(name="map ci coarse grid (sign, 3x3, 40 ICs)", value=wall,
+        for plane in ("sign", "heaviside"):
+            with tempfile.TemporaryDirectory() as cold:
+                os.environ["SAF_CACHE_DIR"] = cold
+                wall, cpu, load = _timed(lambda: coarse_map(plane))
+            rows.append(dict(name=f"map ci coarse grid ({plane}, 3x3)", value=wall,
                              baseline=float("nan"), ratio=float("nan"),
                              note=(f"{wall:.1f} s wall / {cpu:.1f} s CPU (load {load:.1f}), "
                                    "designs computed, in-process (goal <= 30 s)")))

@@ -494,8 +494,8 @@ def read_map(store):
     if frame.empty:
         raise ValueError(f"`store` {str(store)!r} holds no simulated map")
     for c in ("predicted", "missing", "extra", "reason", "probe_fraction", "efolds"):
-        if c in frame.columns:
-            frame[c] = frame[c].fillna("").astype(str)
+        # a store written before a column existed reads it as empty
+        frame[c] = frame[c].fillna("").astype(str) if c in frame.columns else ""
     meta = json.loads(settings_path(store).read_text())
     return frame, MapSettings(**meta["settings"])
 
