@@ -56,6 +56,7 @@ import dataclasses
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -63,7 +64,7 @@ import numpy as np
 
 from .basins import (InitialConditions, LimitCycleLabeller, _labels_from, basin_fractions,
                      slowest_decay_time)
-from .chain import Chain
+from .chain import AveragingValidityWarning, Chain
 from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from .forcing import HeavisideForcing, SignForcing
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
@@ -219,7 +220,12 @@ class MapCellStudy:
         options = {"n_workers": 1, "progress": False, **self.options}
         start = time.perf_counter()
         bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
-        row = basin_row(ch, forcing, bf)
+        with warnings.catch_warnings():
+            # "code" is the paper's independent-phase prediction by design; a cell near a
+            # resonance is reported by the classification below ("near resonance"), so the
+            # stability_code warning would only repeat it on the worker's stderr.
+            warnings.simplefilter("ignore", AveragingValidityWarning)
+            row = basin_row(ch, forcing, bf)
         predicted = {i + 1 for i, c in enumerate(row["code"]) if c == "S"}
         reached = set(bf.modes_reached)
         missing, extra = predicted - reached, reached - predicted
