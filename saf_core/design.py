@@ -408,18 +408,28 @@ def _search_signature(problem: _Problem) -> tuple:
             *((a.dtype.str, a.shape, a.tobytes()) for a in arrays))
 
 
-def _remembered_search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
-    key = (_search_signature(problem), u0.tobytes())
-    if key in _SEARCH_MEMO:
-        _SEARCH_MEMO.move_to_end(key)
-        return _SEARCH_MEMO[key]
+def _remembered(memo: collections.OrderedDict, size: int, key, compute):
+    """``compute()``, remembered in ``memo`` under ``key``, keeping the last ``size``."""
+    if key in memo:
+        memo.move_to_end(key)
+        return memo[key]
+    value = memo[key] = compute()
+    if len(memo) > size:
+        memo.popitem(last=False)
+    return value
+
+
+def _search_once(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
     found = _search(problem, u0)
     if found is not None:
-        found.setflags(write=False)
-    _SEARCH_MEMO[key] = found
-    if len(_SEARCH_MEMO) > _SEARCH_MEMO_SIZE:
-        _SEARCH_MEMO.popitem(last=False)
+        found.setflags(write=False)   # shared by every later call with the same start
     return found
+
+
+def _remembered_search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
+    return _remembered(_SEARCH_MEMO, _SEARCH_MEMO_SIZE,
+                       (_search_signature(problem), u0.tobytes()),
+                       lambda: _search_once(problem, u0))
 
 
 #: Verdicts of the locking-width screen by chain and forcing: the default design meets
@@ -436,17 +446,13 @@ def _marked(chain: Chain, kind: str, targets, eps=None) -> Chain:
 
 def _screened(chain: Chain, forcing):
     """:func:`saf_core.resonant.locking_screen` of ``chain`` under ``forcing``, remembered."""
+    def compute():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return resonant.locking_screen(chain, forcing)
+
     key = (chain.masses.tobytes(), chain.stiffnesses.tobytes(), chain.beta, repr(forcing))
-    if key in _SCREEN_MEMO:
-        _SCREEN_MEMO.move_to_end(key)
-        return _SCREEN_MEMO[key]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        verdict = resonant.locking_screen(chain, forcing)
-    _SCREEN_MEMO[key] = verdict
-    if len(_SCREEN_MEMO) > _SCREEN_MEMO_SIZE:
-        _SCREEN_MEMO.popitem(last=False)
-    return verdict
+    return _remembered(_SCREEN_MEMO, _SCREEN_MEMO_SIZE, key, compute)
 
 
 def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=None,
