@@ -82,12 +82,12 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from . import (_bessel_average, _disk_cache, _modal, _phase_average, _resonant_kernel,
-               _validation, axial, chain as _chain_module, forcing as _forcing_module,
-               resonant, slowflow)
+from . import (_bessel_average, _design_kernel, _disk_cache, _modal, _phase_average,
+               _resonant_kernel, _validation, axial, chain as _chain_module,
+               forcing as _forcing_module, resonant, slowflow)
 from ._validation import (as_choice, as_finite_scalar, as_int, as_positive_scalar,
                           as_positive_vector, as_scalar_in, as_seed)
-from ._modal import modal_decomposition, stiffness_matrix
+from ._modal import stiffness_matrix
 from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
 from .forcing import HeavisideForcing, SignForcing
 
@@ -120,7 +120,8 @@ TARGET_RTOL = 1e-10
 
 # The disk cache of designs is keyed by the code that computes them (and the numerics below it).
 _DESIGN_FINGERPRINT = _disk_cache.source_fingerprint(
-    __file__, _chain_module.__file__, _modal.__file__, _validation.__file__,
+    __file__, _design_kernel.__file__, _chain_module.__file__, _modal.__file__,
+    _validation.__file__,
     *(module.__file__ for module in (resonant, _resonant_kernel, slowflow, _phase_average,
                                      _bessel_average, axial, _forcing_module)),
     np.__version__, scipy.__version__)
@@ -137,37 +138,9 @@ class DesignError(ValueError):
 # ----------------------------------------------------------------------------
 # modal data and its derivatives with respect to log parameters
 # ----------------------------------------------------------------------------
-def _modal_log_derivatives(log_params: np.ndarray):
-    """Eigenvalues, tip entries and their log-derivatives for ``[log m, log k]``.
-
-    Returns ``lam`` (n,), ``tip`` (n,), and ``D`` of shape (2n, 2n): the Jacobian of
-    ``[log lam; log tip]`` with respect to ``[log m_1..m_n, log k_1..k_n]``, from the
-    standard first-order perturbation formulas of the symmetric pencil ``(K, M)``
-    with mass-normalised modes.
-    """
-    n = log_params.size // 2
-    m = np.exp(log_params[:n])
-    k = np.exp(log_params[n:])
-    lam, phi = modal_decomposition(m, k)
-    # Elongation of spring p in mode a (spring 1 is tied to the ground).
-    stretch = phi - np.vstack([np.zeros((1, n)), phi[:-1]])
-    # Modal projections of dK/dlog k_p and dM/dlog m_p: entries [p, a, b].
-    gk = k[:, None, None] * stretch[:, :, None] * stretch[:, None, :]
-    gm = m[:, None, None] * phi[:, :, None] * phi[:, None, :]
-    # h[p, a, i] = phi_a^T (dK_p - lam_i dM_p) phi_i for either kind of parameter.
-    hk = gk
-    hm = -lam[None, None, :] * gm
-    gap = lam[None, :] - lam[:, None]          # gap[a, i] = lam_i - lam_a
-    np.fill_diagonal(gap, np.inf)
-    tip = phi[-1]
-    D = np.zeros((2 * n, 2 * n))
-    for block, h, g in ((slice(0, n), hm, gm), (slice(n, 2 * n), hk, np.zeros_like(gk))):
-        dlam = np.einsum("pii->pi", h)                                   # (p, i)
-        dtip = np.einsum("a,pai->pi", tip, h / gap[None]) \
-            - 0.5 * tip[None, :] * np.einsum("pii->pi", g)
-        D[:n, block] = (dlam / lam[None, :]).T
-        D[n:, block] = (dtip / tip[None, :]).T
-    return lam, tip, D
+#: Eigenvalues, tip entries and the Jacobian of their logs with respect to
+#: ``[log m, log k]`` (compiled: the search evaluates it thousands of times per design).
+_modal_log_derivatives = _design_kernel.modal_log_derivatives
 
 
 # ----------------------------------------------------------------------------
@@ -207,6 +180,7 @@ class _Problem:
 
     def __post_init__(self):
         self._cache_key = None
+        self._ratios = None
         self._pairs = np.array([(i, j) for i in range(self.n) for j in range(i + 1, self.n)],
                                dtype=int).reshape(-1, 2)
 
@@ -224,6 +198,7 @@ class _Problem:
             outputs = self.out_matrix @ state + self.out_offset
             self._cached = (state[: self.n], outputs, dstate[: self.n], self.out_matrix @ dstate)
             self._cache_key = key
+            self._ratios = None
         return self._cached
 
     # -- residuals ------------------------------------------------------------
@@ -258,9 +233,88 @@ class _Problem:
         return bands
 
     def log_ratios(self, u):
-        loglam, _, dloglam, _ = self.evaluate(u)
-        i, j = self._pairs.T
-        return 0.5 * (loglam[j] - loglam[i]), 0.5 * (dloglam[j] - dloglam[i])
+        """Log frequency ratios of every mode pair and their derivatives, cached with
+        :meth:`evaluate` (the polish asks for both several times per point)."""
+        self.evaluate(u)
+        if self._ratios is None:
+            loglam, _, dloglam, _ = self._cached
+            i, j = self._pairs.T
+            self._ratios = 0.5 * (loglam[j] - loglam[i]), 0.5 * (dloglam[j] - dloglam[i])
+        return self._ratios
+
+    def margin_admits_some_chain(self) -> bool:
+        """False when no ``n``-mode chain at all passes the resonance margin (then the
+        search and polish of this margin can be skipped: they would find nothing)."""
+        return _margin_witness(self.n, self.resonance_tol, self.harmonics) is not None
+
+
+def _allowed_ratio_intervals(tol: float, harmonics: str, max_intervals: int = 8):
+    """Closed intervals of log frequency ratio that keep the margin ``tol`` from the nearest
+    resonant integer, the rule of :meth:`Chain.frequency_ratio_resonances`; None when there
+    are more than ``max_intervals`` (or they never end)."""
+    step = 2 if harmonics == "odd" else 1
+    out = []
+    for k in range(1, 10 ** 6, step):
+        # ratios whose nearest resonant integer is k, and the part of them far enough from it
+        lo, hi = (1.0 if k == 1 else k - step / 2), k + step / 2
+        if tol * k >= step / 2:     # the exclusion zone covers the whole range, and all after
+            break
+        for a, b in ((lo, k * (1 - tol)), (k * (1 + tol), hi)):
+            if a < b and b > 1.0:
+                a, b = math.log(max(a, 1.0)), math.log(b)
+                if out and out[-1][1] >= a:     # touching the previous one: merge
+                    a = out.pop()[0]
+                out.append((a, b))
+        if len(out) > max_intervals:
+            return None
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _margin_witness(n: int, tol: float, harmonics: str, max_modes: int = 6):
+    """Log frequencies ``x`` (``x_1 = 0``) of a chain of ``n`` modes whose every ratio keeps
+    the margin, in the closure of the admissible set; None when there is none; NaNs when
+    this is not decided (see below).
+
+    Each pair ``(i, j)`` must have ``x_j - x_i`` in one of a few intervals; for each choice
+    of intervals these are difference constraints, feasible exactly when the constraint
+    graph has no negative cycle (Floyd-Warshall).  With many intervals (small margins)
+    or ``n > max_modes`` the search would be long and the answer is "not decided": the
+    design then tries the margin, so the check only ever skips margins certain to fail.
+    """
+    if n < 2 or tol <= 0:
+        return np.zeros(max(n, 1))
+    intervals = _allowed_ratio_intervals(tol, harmonics)
+    if intervals is None or n > max_modes:
+        return np.full(n, np.nan)
+    if not intervals:
+        return None
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+    def feasible(dist):
+        d = dist.copy()
+        for m in range(n):
+            d = np.minimum(d, d[:, m:m + 1] + d[m:m + 1, :])
+        return None if np.any(np.diag(d) < -1e-12) else d
+
+    def search(depth, dist):
+        if depth == len(pairs):
+            return -dist[:, 0] + dist[0, 0]   # x_j = -shortest path j -> 0, with x_1 = 0
+        i, j = pairs[depth]
+        for lo, hi in intervals:
+            d = dist.copy()
+            d[i, j] = min(d[i, j], hi)        # x_j - x_i <= hi
+            d[j, i] = min(d[j, i], -lo)       # x_i - x_j <= -lo
+            d = feasible(d)
+            if d is not None:
+                found = search(depth + 1, d)
+                if found is not None:
+                    return found
+        return None
+
+    dist = np.full((n, n), np.inf)
+    np.fill_diagonal(dist, 0.0)
+    return search(0, dist)
 
 
 def _newton_refine(problem: _Problem, u: np.ndarray, max_iter: int = 20) -> np.ndarray:
@@ -464,6 +518,9 @@ def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=N
     other rule, least skewed first, until one is clear.  When the least skewed candidate is
     clear the result is the one found without the screen.
     """
+    if not problem.margin_admits_some_chain():
+        return None, [_Candidate(np.inf, None, f"no {problem.n}-mode chain has every "
+                                 "frequency ratio that far from the integers")]
     candidates: list[_Candidate] = []
     fallbacks: dict[int, np.ndarray] = {}   # candidate index -> unpolished point of its start
     seen: list[np.ndarray] = []

@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import saf_core as saf
+from saf_core import design
 from saf_core.design import _modal_log_derivatives
 from saf_core.resonant import locking_screen
 
@@ -279,6 +280,65 @@ def test_eigen_derivatives_match_finite_differences():
     h = 1e-6
     fd = np.column_stack([(state(p + h * e) - state(p - h * e)) / (2 * h) for e in np.eye(8)])
     np.testing.assert_allclose(D, fd, atol=1e-7)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 8])
+def test_compiled_modal_data_match_scipy_eigh(n):
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        p = rng.normal(scale=0.7, size=2 * n)
+        lam, tip, _ = _modal_log_derivatives(p)
+        w, ref_tip = modal_data(np.exp(p[:n]), np.exp(p[n:]))
+        np.testing.assert_allclose(lam, w ** 2, rtol=1e-12)
+        np.testing.assert_allclose(tip, ref_tip, rtol=1e-10)
+    with pytest.raises(ValueError, match="zero or infinite"):
+        _modal_log_derivatives(np.r_[800.0, np.zeros(2 * n - 1)])
+
+
+def passes_margin(omegas, tol, harmonics):
+    """Own reading of the rule: every ratio at least ``tol`` (relative) from its nearest
+    resonant integer (odd ones only, or all)."""
+    step = 2 if harmonics == "odd" else 1
+    for i in range(len(omegas)):
+        for j in range(i + 1, len(omegas)):
+            r = omegas[j] / omegas[i]
+            k = step * round((r - 1) / step) + 1
+            if abs(r / k - 1) < tol * (1 - 1e-9):   # the witness may sit on a band's edge
+                return False
+    return True
+
+
+@pytest.mark.parametrize("n, tol, harmonics", [(2, 0.2, "all"), (3, 0.2, "all"),
+                                               (4, 0.15, "all"), (4, 0.2, "odd"),
+                                               (5, 0.1, "all")])
+def test_margin_witness_is_a_chain_that_keeps_the_margin(n, tol, harmonics):
+    x = design._margin_witness(n, tol, harmonics)
+    assert x is not None and np.all(np.isfinite(x)) and x[0] == 0
+    assert np.all(np.diff(x) > 0) and passes_margin(np.exp(x), tol, harmonics)
+
+
+@pytest.mark.parametrize("n, tol, harmonics", [(4, 0.2, "all"), (5, 0.15, "all"),
+                                               (6, 0.2, "odd")])
+def test_no_margin_witness_and_no_random_chain_keeps_the_margin(n, tol, harmonics):
+    assert design._margin_witness(n, tol, harmonics) is None
+    rng = np.random.default_rng(0)
+    # adjacent ratios over [1, 2.6]: beyond that every ratio is already too close to an integer
+    steps = rng.uniform(0.0, math.log(2.6), size=(20000, n - 1))
+    omegas = np.exp(np.hstack([np.zeros((20000, 1)), np.cumsum(steps, axis=1)]))
+    assert not any(passes_margin(w, tol, harmonics) for w in omegas)
+
+
+def test_a_skipped_margin_is_one_the_full_search_also_fails(monkeypatch):
+    """The 20 % margin from every integer admits no 4-mode chain: the design skips it,
+    and the search it skips (forced here) finds nothing either."""
+    targets = [None, 1.6, None, 1.6]
+    options = dict(eps=EPS, beta=BETA, resonance_tol=0.2, harmonics="all")
+    with pytest.raises(saf.DesignError, match="frequency ratio that far"):
+        design.design_for_q_tilde.__wrapped__(targets, **options)
+    monkeypatch.setattr(design, "_margin_witness", lambda n, tol, harmonics: np.full(n, np.nan))
+    with pytest.raises(saf.DesignError) as searched:
+        design.design_for_q_tilde.__wrapped__(targets, **options)
+    assert "frequency ratio that far" not in str(searched.value)
 
 
 # -- bad input and unreachable targets -------------------------------------------------------
