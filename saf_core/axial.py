@@ -6,6 +6,8 @@ below :mod:`saf_core.critical` and :mod:`saf_core.resonant`, which both build on
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy import optimize
 
@@ -56,10 +58,17 @@ def heaviside_delta_hat(q_tilde, x0):
     :mod:`saf_core._validation`).
     """
     q_tilde = float(snap_to_thresholds(q_tilde, HEAVISIDE_THRESHOLDS))
+    return _heaviside_delta_hat(q_tilde, bool(x0 > 0), bool(x0 < 0))
+
+
+@functools.lru_cache(maxsize=4096)
+def _heaviside_delta_hat(q_tilde: float, x0_positive: bool, x0_negative: bool) -> float:
+    # remembered: only the sign of x0 matters, and a stability map asks for the same
+    # q~ on every row and column
     target = np.pi / q_tilde
-    if x0 > 0 and 1 < q_tilde < 2:
+    if x0_positive and 1 < q_tilde < 2:
         lo, hi = 0.0, 1.0
-    elif x0 < 0 and q_tilde > 2:
+    elif x0_negative and q_tilde > 2:
         lo, hi = -1.0, 0.0
     else:
         return np.nan

@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-
+import functools
 import math
 
 import numpy as np
@@ -262,7 +262,13 @@ def mixed_mode_ratio(q: float) -> float:
     >>> bool(np.isnan(mixed_mode_ratio(2.5)))
     True
     """
-    q = float(snap_to_thresholds(q, SIGN_THRESHOLDS))
+    return _mixed_mode_ratio(float(snap_to_thresholds(q, SIGN_THRESHOLDS)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _mixed_mode_ratio(q: float) -> float:
+    # remembered: a stability map asks for the same q_12 = q1 and q_13 = q2 on every row
+    # and column, and each is a root solve
     if not 0.5 < q < 2:
         return np.nan
     if q == 1:
@@ -274,22 +280,32 @@ def mixed_mode_ratio(q: float) -> float:
     return float(1 / np.sqrt(m))
 
 
-def planar_saddle_eigenvalue_ratio(q_matrix, pair, mode) -> float:
+def planar_saddle_eigenvalue_ratio(q_matrix, pair, mode):
     """Out-of-plane eigenvalue of the planar saddle of ``pair`` along ``mode``, in units of
     ``beta omega_l^2/2`` (eq. 9 in q-form); NaN if the saddle does not exist.
 
     With ``delta`` from :func:`mixed_mode_ratio`, the larger tip-velocity contribution
     ``h`` (``h = i`` if ``delta < 1``) and ``m = min(delta, 1/delta)^2``, the value is
-    ``-1 + q_hl K(m) / (2 E(m))``; its limits give eq. 10.
+    ``-1 + q_hl K(m) / (2 E(m))``; its limits give eq. 10.  ``q_matrix`` may carry
+    trailing axes (a grid of q matrices, shape ``(n, n, ...)``); the result then has them.
+
+    Examples
+    --------
+    >>> from saf_core.chain import q_matrix_from_ratios
+    >>> q = q_matrix_from_ratios([1.14, 1.19])    # the point of Fig. 6(c)
+    >>> round(planar_saddle_eigenvalue_ratio(q, (1, 2), 3), 4)
+    0.4871
     """
     q_matrix = np.asarray(q_matrix, dtype=float)
     i, j = (int(p) - 1 for p in pair)
     l = int(mode) - 1
-    delta = mixed_mode_ratio(q_matrix[i, j])
-    if np.isnan(delta):
-        return np.nan
-    h, m = (i, delta**2) if delta <= 1 else (j, delta**-2)
-    return float(-1 + q_matrix[h, l] * special.ellipk(m) / (2 * special.ellipe(m)))
+    delta = np.vectorize(mixed_mode_ratio, otypes=[float])(q_matrix[i, j])
+    lower = delta <= 1
+    m = np.where(lower, delta**2, delta**-2.0)
+    q_hl = np.where(lower, q_matrix[i, l], q_matrix[j, l])
+    with np.errstate(invalid="ignore"):
+        ratio = -1 + q_hl * special.ellipk(m) / (2 * special.ellipe(m))
+    return float(ratio) if ratio.ndim == 0 else ratio
 
 
 def out_of_plane_eigenvalue(chain: Chain, forcing: SignForcing, amplitudes, mode: int) -> float:

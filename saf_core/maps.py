@@ -127,18 +127,20 @@ def stability_map_q(q1, q2) -> StabilityMap:
     [['SUU', 'SSU'], ['SUS', 'SSS']]
     """
     x, y = as_positive_vector(q1, "q1"), as_positive_vector(q2, "q2")
-    code = np.empty((y.size, x.size), dtype=object)
-    layers = {name: np.empty((y.size, x.size), dtype=object) for name in ("alpha", "beta", "gamma")}
-    layers.update({f"ratio_{name}": np.full((y.size, x.size), np.nan) for name in ("alpha", "beta", "gamma")})
-    for r, b in enumerate(y):
-        for c, a in enumerate(x):
-            qm = q_matrix_from_q([a, b])
-            code[r, c] = code_from_eigenvalues(sign_axial_eigenvalue_ratios(qm))
-            for pair, name in PLANE_LETTERS.items():
-                out_mode = ({1, 2, 3} - set(pair)).pop()
-                g = planar_saddle_eigenvalue_ratio(qm, pair, out_mode)
-                layers[f"ratio_{name}"][r, c] = g
-                layers[name][r, c] = "" if np.isnan(g) else ("-" if g < 0 else "+")
+    # every grid point at once: q matrices of shape (3, 3, len(y), len(x))
+    full = np.stack([np.ones((y.size, x.size)), *np.meshgrid(x, y)])
+    qm = full[None, :] / full[:, None]
+    ratios = sign_axial_eigenvalue_ratios(qm)
+    stable = np.all(np.isfinite(ratios) & (ratios < 0), axis=1)      # (mode, row, column)
+    code = np.array(["".join(letters) for letters in
+                     np.where(stable, "S", "U").reshape(3, -1).T], dtype=object)
+    code = code.reshape(y.size, x.size)
+    layers = {}
+    for pair, name in PLANE_LETTERS.items():
+        out_mode = ({1, 2, 3} - set(pair)).pop()
+        g = planar_saddle_eigenvalue_ratio(qm, pair, out_mode)
+        layers[f"ratio_{name}"] = g
+        layers[name] = np.where(np.isnan(g), "", np.where(g < 0, "-", "+")).astype(object)
     return StabilityMap(x, y, ("q1", "q2"), code, layers)
 
 

@@ -262,7 +262,12 @@ def test_planar_saddle_at_equal_contributions_has_limit_eigenvalues():
     eigenvalue must be the limit of the eigenvalues at nearby unequal amplitudes,
     extrapolated here in 1/lambda_big from direct Jacobians (convergence is ~1/log h)."""
     sign = saf.SignForcing(eps=0.02)
-    ch = saf.design_for_q([0.4, 1.0], beta=0.02)
+    # a chain with q = (0.4, 1.0) whose mode-1/mode-3 point has exactly equal tip
+    # contributions in floating point (the designer's chain of commit 36087f6; a design
+    # an ulp away has finite, merely large, Jacobian entries)
+    ch = saf.Chain([1.0, 1.0484576649389281, 0.08414373084893402],
+                   [1.0, 1.1148070087396997, 0.2857306988174656], beta=0.02)
+    np.testing.assert_allclose(ch.q, [0.4, 1.0], rtol=1e-14)
     (point,) = saf.mixed_points(ch, sign, modes=(1, 3))
     assert point.kind == "saddle" and not point.stable
     finite = point.eigenvalues[np.isfinite(point.eigenvalues)]
