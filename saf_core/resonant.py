@@ -312,25 +312,15 @@ class ResonantSlowFlow:
         if self._heaviside:
             p = A * self._tip
             b = p * self._omega
-            z = p[i] + p[j] * np.exp(1j * psi)
-            P, chi = abs(z), np.angle(z)
+            P = abs(p[i] + p[j] * np.exp(1j * psi))
             amps = np.abs(p[others])
             h0, hs, h_other = self._heaviside_terms(P, amps)
-            h2 = h0 - 2 * hs
-            alpha = np.array([-chi, psi - chi])       # theta_k = u + alpha_k
-            pair_b = b[[i, j]]
-            for k in range(2):
-                d = alpha - alpha[k]
-                s = alpha + alpha[k]
-                ss = 0.5 * np.cos(d) * h0 - 0.5 * np.cos(s) * h2      # <H sin th_m sin th_k>
-                sc = 0.5 * np.sin(s) * h2 + 0.5 * np.sin(d) * h0      # <H sin th_m cos th_k>
-                G[[i, j][k]] = pair_b @ ss
-                C[k] = pair_b @ sc
+            G[i], G[j], C[0], C[1] = _heaviside_pair_averages(p[i], p[j], b[i], b[j], psi,
+                                                              h0, h0 - 2 * hs)
             G[others] = b[others] * h_other
             return G, C
         b = A * self._tip * self._omega
-        z = b[i] + b[j] * np.exp(1j * psi)
-        R, chi = abs(z), np.angle(z)
+        R = abs(b[i] + b[j] * np.exp(1j * psi))
         contrib = np.concatenate([[R], np.abs(b[others])])
         if contrib.size == 1:
             g = np.array([2 / np.pi if R > 0 else 0.0])
@@ -338,8 +328,7 @@ class ResonantSlowFlow:
             g = np.array(sign_average_two_modes(contrib[0], contrib[1]), dtype=float)
         else:
             g = sign_average(contrib)
-        G[i], G[j] = np.cos(chi) * g[0], np.cos(psi - chi) * g[0]
-        C[:] = np.sin(chi) * g[0], np.sin(chi - psi) * g[0]
+        G[i], G[j], C[0], C[1] = _sign_pair_averages(b[i], b[j], psi, g[0])
         G[others] = np.sign(b[others]) * g[1:]
         return G, C
 
@@ -351,9 +340,8 @@ class ResonantSlowFlow:
             rest = 0.5 if x0 == 0 else float(x0 > 0)
             return rest, 0.5 * rest, np.full(amps.size, 0.5 * rest)
         if not np.any(amps > 0):  # the pair alone: the closed forms of eq. 18
-            z = float(np.clip(x0 / P, -1.0, 1.0))
-            h0 = np.arccos(-z) / np.pi
-            return h0, (np.arccos(-z) + z * np.sqrt(1 - z * z)) / (2 * np.pi), np.full(amps.size, 0.5 * h0)
+            h0, hs = _heaviside_alone(P, x0)
+            return h0, hs, np.full(amps.size, 0.5 * h0)
         k = int(np.argmax(contrib))
         rest = [m for m in range(contrib.size) if m != k]
         wants = [(0, 0, 0), (0, 0, 2)] + [(m, 0, 2) for m in range(1, contrib.size)]
@@ -550,6 +538,8 @@ class ResonantSlowFlow:
         i, j = self.i, self.j
         sc = self.amplitude_scale()[[i, j]]
         rate = max(self.decay[i], self.decay[j])
+        if self.method == "one_to_one":
+            return self._one_to_one_pair_rhs(sc, rate), sc
 
         def pair_rhs(x):
             A = np.zeros(self.n)
@@ -561,6 +551,42 @@ class ResonantSlowFlow:
                              dpsi / rate])
 
         return pair_rhs, sc
+
+    def _one_to_one_pair_rhs(self, sc, rate):
+        """The 1:1 pair residual of :meth:`_pair_system` in scalar closed form: with the
+        other modes at rest, the averages need neither quadrature nor arrays, and the
+        locked-state search evaluates this tens of thousands of times per chain."""
+        i, j = self.i, self.j
+        tip_i, tip_j = float(self._tip[i]), float(self._tip[j])
+        w_i, w_j = float(self._omega[i]), float(self._omega[j])
+        d_i, d_j = float(self.decay[i]), float(self.decay[j])
+        c_i, c_j = float(self._coupling[i]), float(self._coupling[j])
+        s_i, s_j = float(sc[0]), float(sc[1])
+        detuning, p, r = float(self.detuning), self.p, self.r
+        x0 = float(self.forcing.x0) if self._heaviside else 0.0
+
+        def pair_rhs(x):
+            a_i, a_j, psi = float(x[0]) * s_i, float(x[1]) * s_j, float(x[2])
+            if not (math.isfinite(a_i) and math.isfinite(a_j) and math.isfinite(psi)):
+                raise ValueError("a trial point left the finite range")   # as rhs() would
+            if a_i == 0 or a_j == 0:
+                return np.full(3, 1e3)
+            if self._heaviside:
+                p_i, p_j = a_i * tip_i, a_j * tip_j
+                h0, hs = _heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
+                                                     p_j * math.sin(psi)), x0)
+                G_i, G_j, C_i, C_j = _heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j,
+                                                              psi, h0, h0 - 2 * hs)
+            else:
+                b_i, b_j = a_i * tip_i * w_i, a_j * tip_j * w_j
+                R = math.hypot(b_i + b_j * math.cos(psi), b_j * math.sin(psi))
+                G_i, G_j, C_i, C_j = _sign_pair_averages(b_i, b_j, psi,
+                                                         2 / math.pi if R > 0 else 0.0)
+            dpsi = detuning + r * (c_j * C_j / a_j) - p * (c_i * C_i / a_i)
+            return np.array([(-d_i * a_i + c_i * G_i) / (d_i * s_i),
+                             (-d_j * a_j + c_j * G_j) / (d_j * s_j), dpsi / rate])
+
+        return pair_rhs
 
     def _solve(self, pair_rhs, start, tol):
         """Root from ``start`` (scaled), signs folded into ``psi``; None if it fails."""
@@ -647,6 +673,41 @@ class ResonantSlowFlow:
                            dominant=big + 1, partner=small + 1,
                            partner_share=float(A[small] / A[big]), modes=self.modes,
                            ratio=self.ratio)
+
+
+def _heaviside_alone(P: float, x0: float):
+    """``<H>`` and ``<H sin^2 u>`` for one sinusoid of amplitude ``P > 0`` under the offset
+    ``x0`` (the closed forms behind eq. 18)."""
+    z = min(max(x0 / P, -1.0), 1.0)
+    arc = math.acos(-z)
+    return arc / math.pi, (arc + z * math.sqrt(1 - z * z)) / (2 * math.pi)
+
+
+def _sign_pair_averages(b_i: float, b_j: float, psi: float, g: float):
+    """``G_i, G_j, C_i, C_j`` of a 1:1 pair under sign forcing, whose tip velocity
+    contributions ``b_i``, ``b_j`` add to one sinusoid of amplitude ``R`` and phase ``chi``
+    (``z = b_i + b_j e^{i psi}``); ``g`` is the sign average of that sinusoid among the
+    other modes' contributions."""
+    chi = math.atan2(b_j * math.sin(psi), b_i + b_j * math.cos(psi))
+    return (math.cos(chi) * g, math.cos(psi - chi) * g,
+            math.sin(chi) * g, math.sin(chi - psi) * g)
+
+
+def _heaviside_pair_averages(p_i: float, p_j: float, b_i: float, b_j: float, psi: float,
+                             h0: float, h2: float):
+    """``G_i, G_j, C_i, C_j`` of a 1:1 pair under Heaviside forcing: tip displacement
+    contributions ``p`` (they set the switching phase ``chi`` of
+    ``z = p_i + p_j e^{i psi}``), velocity contributions ``b``, and ``h0 = <H>``,
+    ``h2 = <H> - 2 <H sin^2 u>`` of the combined sinusoid."""
+    chi = math.atan2(p_j * math.sin(psi), p_i + p_j * math.cos(psi))
+    alpha = (-chi, psi - chi)                   # theta_k = u + alpha_k
+    out = []
+    for a_k in alpha:
+        ss = [0.5 * math.cos(a - a_k) * h0 - 0.5 * math.cos(a + a_k) * h2 for a in alpha]
+        sc = [0.5 * math.sin(a + a_k) * h2 + 0.5 * math.sin(a - a_k) * h0 for a in alpha]
+        out.append((b_i * ss[0] + b_j * ss[1], b_i * sc[0] + b_j * sc[1]))
+    (G_i, C_i), (G_j, C_j) = out
+    return G_i, G_j, C_i, C_j
 
 
 def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
