@@ -161,6 +161,34 @@ def nested_expectation(amplitudes, inner, scale, shift, columns, nodes=NODES_PER
 
 _EMPTY = np.zeros(2)
 _EMPTY_TABLE = np.zeros((1, 1, 1))
+_ORIGIN = np.zeros(1)
+#: Columns of :func:`heaviside_pair`: ``H sin^2`` of the exact phase, then ``H`` weighted
+#: by ``sin^2`` of the integrated one.
+_PAIR_FUNCS = np.array([1, 0], dtype=np.int64)
+_PAIR_POWERS = np.array([[0, 0], [0, 2]], dtype=np.int64)
+
+
+def heaviside_pair(big, small, shift, nodes=NODES_PER_PIECE):
+    """``[E[H sin^2(phi_big)], E[H sin^2(phi_small)]]`` for two positive contributions
+    ``big >= small``: the phase of ``big`` in closed form, that of ``small`` by one phase
+    integral.
+
+    This is what :func:`nested_expectation` computes for two modes (the same compiled
+    call, so the same bits), without its bookkeeping for any number of modes and
+    columns: about a tenth of its Python time, for the many evaluations of a root
+    search on a plane of two modes.
+
+    Examples
+    --------
+    >>> cols = [Column(1), Column(0, 0, 0, 2)]
+    >>> both = nested_expectation([0.3], HEAVISIDE, 0.5, 0.1, cols)
+    >>> bool(np.array_equal(heaviside_pair(0.5, 0.3, 0.1), both))
+    True
+    """
+    t, dt = _piece_rule(nodes)
+    kinks = np.array([-shift - big, -shift + big])
+    return _phase_integral(_ORIGIN, kinks, small, t, dt, _PAIR_POWERS, _PAIR_FUNCS, big, shift,
+                           HEAVISIDE, _EMPTY_TABLE, _EMPTY, _EMPTY, _EMPTY)[0]
 
 
 @njit(cache=True)

@@ -348,6 +348,13 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> CriticalPoints:
 
 
 def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
+    """Roots of the slow flow in the plane of modes ``i, j`` (0-based) with both active.
+
+    ``hybr`` from a 6 x 6 grid of starts.  The iterations evaluate the flow on the plane
+    directly (:meth:`SlowFlow.plane_rhs`: the nested quadrature, the path ``sf.rhs``
+    takes there except near an axis, at a fraction of the cost); a root is accepted on
+    ``sf.rhs`` itself.
+    """
     scale = np.nanmax(np.r_[axial_amplitudes(sf.chain, sf.forcing), abs(sf.forcing.x0) / sf.chain.tip])
     rates = sf.chain.decay_rates[[i, j]]
 
@@ -356,16 +363,19 @@ def _heaviside_planar_candidates(sf: SlowFlow, i: int, j: int):
         A[[i, j]] = x
         return A
 
-    def plane_rhs(x):
+    def search_rhs(x):
         if not np.all(np.isfinite(x)):  # hybr can step to NaN from a flat region
             return np.full(2, np.nan)
+        return sf.plane_rhs(x, i, j) / rates
+
+    def plane_rhs(x):
         return sf.rhs(in_plane(x))[[i, j]] / rates
 
     found = []
     grid = np.linspace(0.05, 1.5, 6) * scale
     for a in grid:
         for b in grid:
-            sol = optimize.root(plane_rhs, [a, b], method="hybr", options={"xtol": 1e-12})
+            sol = optimize.root(search_rhs, [a, b], method="hybr", options={"xtol": 1e-12})
             x = np.abs(sol.x)
             if sol.success and np.all(x > 1e-6 * scale) and np.max(np.abs(plane_rhs(x))) < 1e-9:
                 if not any(np.allclose(x, y, rtol=1e-6) for y in found):

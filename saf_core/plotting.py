@@ -354,6 +354,14 @@ def plot_modal_envelopes(ax, t, amplitudes, *, A_star=None, slow=None, labels=No
 
 
 # -- stability maps (Figs 4, 5, 8(d)) -------------------------------------------------
+def _evenly_spaced(v) -> bool:
+    """At least two increasing values with equal steps (to rounding)."""
+    if v.size < 2:
+        return False
+    step = np.diff(v)
+    return bool(step[0] > 0 and np.allclose(step, step[0], rtol=1e-9, atol=0))
+
+
 def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("x", "y"),
                       annotate: bool = True, legend: bool = True):
     """Colour a 2-D grid of categorical labels (stability codes, saddle types, ...).
@@ -380,20 +388,49 @@ def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("
     -------
     list of str
         The labels in colour order.
+
+    Notes
+    -----
+    On an evenly spaced grid the cells are drawn as an image (``imshow``, one pixel per
+    cell, nearest-neighbour), much cheaper to draw than the equal ``pcolormesh`` of
+    ``shading="nearest"`` used otherwise; both put the cell edges halfway between the
+    grid values.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from saf_core.plotting import plot_category_map
+    >>> fig, ax = plt.subplots()
+    >>> plot_category_map(ax, [0, 1, 2], [0, 1], [["a", "b", "b"], ["a", "a", "c"]],
+    ...                   order=["b", "a"], annotate=False)
+    ['b', 'a', 'c']
+    >>> ax.get_xlim(), ax.images[0].get_array().tolist()   # cell edges, colour indices
+    ((np.float64(-0.5), np.float64(2.5)), [[1.0, 0.0, 0.0], [1.0, 1.0, 2.0]])
+    >>> plt.close(fig)
     """
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
     cats = np.asarray(categories, dtype=object)
-    present = sorted(set(cats.ravel().tolist()))
+    flat = cats.ravel().tolist()
+    present = sorted(set(flat))
     order = [c for c in (order or present) if c in present] + [c for c in present if c not in (order or [])]
     palette = colors or {}
     default = [f"C{k}" for k in range(10)] + ["0.8", "0.6", "0.4"]
     cols = [palette.get(c, default[k % len(default)]) for k, c in enumerate(order)]
-    index = np.vectorize(order.index, otypes=[float])(cats)
+    colour_of = {c: float(k) for k, c in enumerate(order)}
+    index = np.array([colour_of[c] for c in flat]).reshape(cats.shape)
     x, y = np.asarray(x, float), np.asarray(y, float)
-    ax.pcolormesh(x, y, index, cmap=ListedColormap(cols), vmin=-0.5, vmax=len(order) - 0.5,
-                  shading="nearest", alpha=0.85)
+    style = dict(cmap=ListedColormap(cols), vmin=-0.5, vmax=len(order) - 0.5, alpha=0.85)
+    if _evenly_spaced(x) and _evenly_spaced(y):
+        dx, dy = x[1] - x[0], y[1] - y[0]
+        ax.imshow(index, origin="lower", interpolation="nearest", aspect="auto",
+                  extent=(x[0] - dx / 2, x[-1] + dx / 2, y[0] - dy / 2, y[-1] + dy / 2),
+                  **style)
+    else:
+        ax.pcolormesh(x, y, index, shading="nearest", **style)
     if annotate:
         X, Y = np.meshgrid(x, y)
         for k, c in enumerate(order):

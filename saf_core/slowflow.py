@@ -182,6 +182,24 @@ def heaviside_average(p, x0, *, nodes=pa.NODES_PER_PIECE):
     return pa.nested_expectation(p[others], pa.HEAVISIDE, pk, float(x0), cols, nodes)
 
 
+def heaviside_pair_average(p_i, p_j, x0):
+    """``(P_i, P_j)`` of eq. 12 when only two modes move, with tip contributions
+    ``p_i, p_j`` (non-negative): the ``i, j`` entries of :func:`heaviside_average` on
+    these contributions and zeros elsewhere, bit for bit.
+
+    Examples
+    --------
+    >>> P = heaviside_pair_average(0.02, 0.05, 0.03)
+    >>> bool(np.array_equal(P, heaviside_average(np.array([0.0, 0.02, 0.0, 0.05]), 0.03)[[1, 3]]))
+    True
+    """
+    if not (p_i > 0 and p_j > 0):
+        return heaviside_average(np.array([p_i, p_j], dtype=float), x0)
+    if p_i >= p_j:  # the larger one's phase in closed form, as heaviside_average does
+        return pa.heaviside_pair(p_i, p_j, float(x0))
+    return pa.heaviside_pair(p_j, p_i, float(x0))[::-1]
+
+
 @dataclass
 class SlowFlowTrajectory:
     """Result of :meth:`SlowFlow.integrate`: times ``t`` and amplitudes ``A`` (n, len(t))."""
@@ -292,7 +310,34 @@ class SlowFlow:
                          else heaviside_average(row, x0) for row in p]).reshape(A.shape)
 
     def _heaviside_rhs(self, A):
-        return self.decay * A * (-1 + self._gain * self.heaviside_fraction(A))
+        return self._heaviside_rate(A, self.heaviside_fraction(A))
+
+    def _heaviside_rate(self, A, P, modes=slice(None)):
+        """Eq. 12 of ``modes`` from their amplitudes ``A`` and fractions ``P``."""
+        return self.decay[modes] * A * (-1 + self._gain[modes] * P)
+
+    def plane_rhs(self, x, i: int, j: int):
+        """``(dA_i/dt, dA_j/dt)`` at ``A_i, A_j = x`` with every other mode at rest
+        (Heaviside forcing; ``i, j`` 0-based).
+
+        Eq. 12 through :func:`heaviside_pair_average`: the value of ``rhs`` on that plane
+        by the nested quadrature (the path ``rhs`` takes there unless one contribution is
+        tiny against the other), at a fraction of its cost, for root searches on a plane.
+
+        Examples
+        --------
+        >>> import numpy as np, saf_core as saf
+        >>> ch = saf.Chain([1.0, 0.3, 0.2], [1.0, 0.8, 0.5], beta=0.02)
+        >>> sf = saf.SlowFlow(ch, saf.HeavisideForcing(eps=0.05, x0=0.03), method="nested")
+        >>> bool(np.array_equal(sf.plane_rhs([0.4, 0.7], 0, 2), sf.rhs([0.4, 0.0, 0.7])[[0, 2]]))
+        True
+        """
+        if not isinstance(self.forcing, HeavisideForcing):
+            raise ValueError("`plane_rhs` is for HeavisideForcing; use `rhs`")
+        x = as_amplitudes(x, 2, "x")
+        modes = np.array([i, j])
+        p = np.abs(x * self._tip[modes])
+        return self._heaviside_rate(x, heaviside_pair_average(p[0], p[1], self.forcing.x0), modes)
 
     # -- Jacobian ------------------------------------------------------------------
     def jacobian(self, A, *, tol=ba.JAC_TOL):

@@ -18,7 +18,7 @@ SETUP = """
 import json, matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-from saf_core.book.widgets import FRAME_DPI, figure_png, frame_slider
+from saf_core.book.widgets import frame_slider
 
 calls = []
 def draw(q):
@@ -41,7 +41,7 @@ print(json.dumps({
     "label": slider.label,
     "drawn": calls[-1],
     "fresh": shown.value not in frames,
-    "same_as_direct_draw": shown.value == figure_png(draw(calls[-1]), FRAME_DPI),
+    "same_as_direct_draw": shown.value == box.frame_layout.png(draw(calls[-1])),
 }))
 """
 

@@ -2,13 +2,16 @@
 
 The book's browser test reads that size from every figure a page shows and scales it by
 the shown / natural width, so it can fail a figure whose text a reader cannot read.
-:func:`use_book_figures` makes the notebooks' inline figures such PNGs; the static
-sliders' frames (:mod:`saf_core.book.widgets`) are drawn by :func:`figure_png` too.
+:func:`use_book_figures` makes the notebooks' inline figures such PNGs.  The static
+sliders' frames (:mod:`saf_core.book.widgets`) are drawn by a :class:`FrameLayout`:
+one layout and one image size for all frames of a slider, so the picture does not
+jump when the reader moves it, and no layout is computed for every frame.
 """
 from __future__ import annotations
 
 import base64
 import io
+import itertools
 import struct
 import zlib
 
@@ -77,6 +80,136 @@ def figure_png(fig, dpi: int = FIGURE_DPI, close: bool = True) -> bytes:
     if close:
         plt.close(fig)
     return png
+
+
+#: The subplot parameters (``Figure.subplotpars``) a :class:`FrameLayout` keeps.
+SUBPLOT_PARAMS = ("left", "right", "bottom", "top", "wspace", "hspace")
+
+
+def _draw_agg(fig, dpi):
+    """Draw ``fig`` at ``dpi`` on an Agg canvas; returns the canvas (its renderer has
+    the text extents of this drawing)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig.set_dpi(dpi)
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    return canvas
+
+
+def _unclipped(ax):
+    """The children of ``ax`` that may reach outside it: visible, in the layout and not
+    clipped (legends, texts, annotations; clipped lines, patches and images stay inside)."""
+    return [a for a in ax.get_children() if a.get_visible() and a.get_in_layout()
+            and not (a.get_clip_on() and (a.get_clip_box() is not None or a.get_clip_path() is not None))
+            and a not in ax._axis_map.values() and a not in ax.spines.values()
+            and a is not ax.patch]
+
+
+def _fits(fig, renderer) -> bool:
+    """Every axes' decorations (tick labels, axis labels, titles, legends, unclipped
+    texts) and every figure text lie inside the figure, and no two of them overlap."""
+    boxes = [ax.get_tightbbox(renderer, bbox_extra_artists=_unclipped(ax))
+             for ax in fig.axes if ax.get_visible()]
+    boxes += [t.get_window_extent(renderer) for t in fig.texts
+              if t.get_visible() and t.get_text().strip()]
+    boxes = [b for b in boxes if b is not None]
+    frame = fig.bbox
+    inside = all(frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1
+                 for b in boxes)
+    return inside and not any(a.overlaps(b) for a, b in itertools.combinations(boxes, 2))
+
+
+class FrameLayout:
+    """One layout for all frames of a slider: the first frame's tight layout, kept.
+
+    :meth:`png` lays out the first figure it is given with ``tight_layout`` and keeps its
+    subplot parameters (:data:`SUBPLOT_PARAMS`); every later figure gets the same ones,
+    and every PNG has the full figure size at ``dpi`` (no ``bbox_inches="tight"``
+    crop).  Each frame is checked once drawn: if an axes' decorations or a figure text
+    leave the figure or overlap another's, the frame is laid out tight on its own and the
+    kept margins widen to hold it as well (counted in :attr:`relaid`).  If the first
+    frame fails the check even after its tight layout, every frame gets its own tight
+    layout (same image size still).  The PNGs carry their smallest text size as
+    :func:`figure_png`'s do.
+
+    Parameters
+    ----------
+    dpi : int
+        Resolution of the frames.
+
+    Attributes
+    ----------
+    params : dict or None
+        The kept subplot parameters (None before the first frame).
+    relaid : int
+        Frames that needed a tight layout of their own after the first.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from saf_core.book.figures import FrameLayout
+    >>> def draw(k):
+    ...     fig, ax = plt.subplots(figsize=(2, 1.5))
+    ...     ax.plot([0, 1], [0, k])
+    ...     return fig
+    >>> layout = FrameLayout(dpi=50)
+    >>> frames = [layout.png(draw(k)) for k in (1, 2)]
+    >>> from PIL import Image
+    >>> [Image.open(io.BytesIO(f)).size for f in frames]    # 2 x 1.5 inches at 50 dpi
+    [(100, 75), (100, 75)]
+    >>> sorted(layout.params) == sorted(SUBPLOT_PARAMS), layout.relaid
+    (True, 0)
+    """
+
+    def __init__(self, dpi: int = FIGURE_DPI):
+        self.dpi = dpi
+        self.params = None
+        self.relaid = 0
+        self._checked = True
+
+    def _tight(self, fig):
+        fig.tight_layout()
+        return {k: getattr(fig.subplotpars, k) for k in SUBPLOT_PARAMS}
+
+    def _widest(self, other):
+        """The kept parameters widened to ``other``'s margins and gaps where larger."""
+        p = self.params
+        return {"left": max(p["left"], other["left"]), "bottom": max(p["bottom"], other["bottom"]),
+                "right": min(p["right"], other["right"]), "top": min(p["top"], other["top"]),
+                "wspace": max(p["wspace"], other["wspace"]),
+                "hspace": max(p["hspace"], other["hspace"])}
+
+    def png(self, fig, close: bool = True) -> bytes:
+        """PNG bytes of ``fig`` laid out as the slider's other frames (closed unless
+        ``close=False``)."""
+        import matplotlib.image as mimage
+        import matplotlib.pyplot as plt
+
+        fig.set_dpi(self.dpi)
+        if self.params is None:
+            self.params = self._tight(fig)
+            canvas = _draw_agg(fig, self.dpi)
+            self._checked = _fits(fig, canvas.get_renderer())
+        elif not self._checked:
+            self._tight(fig)
+            canvas = _draw_agg(fig, self.dpi)
+        else:
+            fig.subplots_adjust(**self.params)
+            canvas = _draw_agg(fig, self.dpi)
+            if not _fits(fig, canvas.get_renderer()):
+                self.params = self._widest(self._tight(fig))
+                fig.subplots_adjust(**self.params)
+                canvas = _draw_agg(fig, self.dpi)
+                self.relaid += 1
+        buf = io.BytesIO()
+        mimage.imsave(buf, canvas.buffer_rgba(), format="png", origin="upper", dpi=self.dpi)
+        png = _png_with_text(buf.getvalue(), FONT_KEY, f"{smallest_text_px(fig, self.dpi):.2f}")
+        if close:
+            plt.close(fig)
+        return png
 
 
 def use_book_figures(shell=None) -> None:

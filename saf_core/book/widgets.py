@@ -6,7 +6,9 @@ A static HTML page has no kernel, so a slider cannot call back into Python.
 slider to the stack's ``selected_index`` with ``ipywidgets.jslink``.  The link runs in
 the browser's widget manager, so moving the slider switches frames in the built book
 exactly as it does in a live notebook.  The exported widget state is just these frames
-and links: nothing else is needed offline.
+and links: nothing else is needed offline.  All frames of a slider share one layout and
+one image size (:class:`~saf_core.book.figures.FrameLayout`), so ``draw`` should not
+call ``tight_layout`` itself: the first frame's tight layout is kept for the others.
 
 In a live kernel (``make lab``) the same sliders also carry a Python observer, which only
 a kernel can run.  The first time the reader moves a slider, the observer learns it is
@@ -20,7 +22,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .figures import figure_png
+from .figures import FrameLayout, figure_png  # noqa: F401 (figure_png: re-export)
 
 #: Resolution of slider frames: small PNGs keep the pages light.
 FRAME_DPI = 80
@@ -60,11 +62,12 @@ def _nearest(grid, value):
     return int(np.argmin([abs(v - value) for _, v in grid]))
 
 
-def _go_live_on_first_move(box, sliders, values, grids, draw, dpi):
+def _go_live_on_first_move(box, sliders, values, grids, draw):
     """Arm the sliders so the first move (possible only in a live kernel) switches to live frames.
 
     ``box.children[-1]`` is the precomputed stack; it is replaced by one ``Image`` that is
-    redrawn from ``draw(*slider values)`` on every change.
+    redrawn from ``draw(*slider values)`` on every change, in the layout of the
+    precomputed frames (``box.frame_layout``).
     """
     import ipywidgets as widgets
 
@@ -73,7 +76,7 @@ def _go_live_on_first_move(box, sliders, values, grids, draw, dpi):
 
     def redraw(_change=None):
         current = [grid_k[s.index][1] for s, grid_k in zip(sliders, grids)]
-        live_image.value = figure_png(draw(*current), dpi)
+        live_image.value = box.frame_layout.png(draw(*current))
         box.live_values = tuple(current)
 
     def first_move(change):
@@ -125,7 +128,8 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
     values : sequence
         Parameter values, one frame each.
     draw : callable
-        ``draw(value)`` returns a matplotlib figure (it is closed after rendering).
+        ``draw(value)`` returns a matplotlib figure (it is closed after rendering); it
+        need not lay it out (see :class:`~saf_core.book.figures.FrameLayout`).
     description : str
         Slider label.
     fmt : str
@@ -145,7 +149,8 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
     -------
     ipywidgets.VBox
         Slider on top of the frame stack; ``.children == (slider, stack)`` and
-        ``.links`` holds the browser-side link between them.  Once live,
+        ``.links`` holds the browser-side link between them, ``.frame_layout`` the
+        :class:`~saf_core.book.figures.FrameLayout` of the frames.  Once live,
         ``.children == (slider, image)`` and ``.live_values`` is the value drawn.
 
     Examples
@@ -174,14 +179,16 @@ def frame_slider(values: Sequence, draw: Callable, *, description: str = "value"
         raise ValueError("`values` must not be empty")
     if not 0 <= initial < len(values):
         raise ValueError(f"`initial` must index `values` (0..{len(values) - 1}), got {initial}")
-    stack = _stack([figure_png(draw(v), dpi) for v in values])
+    layout = FrameLayout(dpi)
+    stack = _stack([layout.png(draw(v)) for v in values])
     slider = _slider(values, fmt, description, initial)
     stack.selected_index = initial
     box = widgets.VBox([slider, stack])
     box.links = [widgets.jslink((slider, "index"), (stack, "selected_index"))]
+    box.frame_layout = layout
     if live:
         _go_live_on_first_move(box, [slider], [values], [_live_grid(values, fmt, live_values)],
-                               draw, dpi)
+                               draw)
     return box
 
 
@@ -199,7 +206,8 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
     -------
     ipywidgets.VBox
         ``.children == (slider1, slider2, outer_stack)``; ``.links`` holds the
-        browser-side links (one per row, then the outer one).
+        browser-side links (one per row, then the outer one), ``.frame_layout`` the
+        layout of the frames.
 
     Examples
     --------
@@ -228,8 +236,9 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
             raise ValueError(f"`initial` must index the values, got {initial}")
         sliders.append(_slider(vals, fmt, desc, start))
     rows, links = [], []
+    layout = FrameLayout(dpi)
     for v1 in values1:
-        row = _stack([figure_png(draw(v1, v2), dpi) for v2 in values2])
+        row = _stack([layout.png(draw(v1, v2)) for v2 in values2])
         row.selected_index = j0
         links.append(widgets.jslink((sliders[1], "index"), (row, "selected_index")))
         rows.append(row)
@@ -237,11 +246,12 @@ def frame_grid(values1: Sequence, values2: Sequence, draw: Callable, *,
     links.append(widgets.jslink((sliders[0], "index"), (outer, "selected_index")))
     box = widgets.VBox([sliders[0], sliders[1], outer])
     box.links = links
+    box.frame_layout = layout
     if live:
         fine = live_values or (None, None)
         _go_live_on_first_move(box, sliders, [values1, values2],
                                [_live_grid(values1, fmt, fine[0]), _live_grid(values2, fmt, fine[1])],
-                               draw, dpi)
+                               draw)
     return box
 
 
