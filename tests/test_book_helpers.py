@@ -1,6 +1,7 @@
 """Unit tests of the book helpers: saf_core.book.records and the static sliders of saf_core.book.widgets."""
 from __future__ import annotations
 
+import io
 import json
 
 import matplotlib
@@ -168,3 +169,58 @@ def test_sdof_runs_draw_one_envelope_point_per_period_and_only_the_window():
     with pytest.raises(ValueError, match="two samples per period"):
         plot_sdof_runs(axes, [run], period=0.015, window=(0, 1))
     plt.close("all")
+
+
+def test_frame_layout_keeps_the_first_layout_and_size_and_the_font_size_key():
+    from PIL import Image
+
+    from saf_core.book.figures import FONT_KEY, FrameLayout
+
+    def draw(k):
+        fig, (a, b) = plt.subplots(1, 2, figsize=(4, 2))
+        a.plot([0, 1], [0, k])
+        b.set_title(f"k = {k}", fontsize=10)
+        return fig
+
+    layout = FrameLayout(dpi=60)
+    frames = [Image.open(io.BytesIO(layout.png(draw(k)))) for k in (1, 2, 3)]
+    for f in frames:
+        f.load()  # the text chunk follows the image data
+    assert {f.size for f in frames} == {(240, 120)} and layout.relaid == 0
+    assert {f.info[FONT_KEY] for f in frames} == {f"{10 * 60 / 72:.2f}"}  # 10 pt at 60 dpi
+    fig = draw(4)
+    layout.png(fig, close=False)
+    assert {k: getattr(fig.subplotpars, k) for k in layout.params} == layout.params
+    plt.close(fig)
+
+
+def test_frame_layout_relays_a_frame_whose_labels_would_not_fit():
+    from saf_core.book.figures import FrameLayout
+
+    def draw(label):
+        fig, (a, b) = plt.subplots(1, 2, figsize=(4, 2))
+        b.set_ylabel(label)
+        b.set_yticks([0, 1], [label, label])  # wide tick labels into the left panel
+        return fig
+
+    layout = FrameLayout(dpi=60)
+    layout.png(draw("y"))
+    narrow = dict(layout.params)
+    layout.png(draw("a much longer label"))
+    assert layout.relaid == 1 and layout.params["wspace"] > narrow["wspace"]
+
+
+def test_drawn_extent_is_what_matplotlib_measures_after_a_draw():
+    from saf_core.book.figures import _draw_agg, _drawn_extent
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(5, 3))
+    a.plot([0, 1e-5], [0, 2e6], label="line")
+    a.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    a.set(title="title", xlabel="x", ylabel="y")
+    b.text(1.2, 0.5, "outside", transform=b.transAxes)
+    b.set_title("left", loc="left")
+    fig.suptitle("suptitle")
+    renderer = _draw_agg(fig, 70).get_renderer()
+    for ax in (a, b):
+        assert np.allclose(_drawn_extent(ax, renderer).extents, ax.get_tightbbox(renderer).extents)
+    plt.close(fig)

@@ -15,6 +15,8 @@ import itertools
 import struct
 import zlib
 
+import numpy as np
+
 #: Resolution of the figures of the book's pages (matplotlib's default).
 FIGURE_DPI = 100
 #: PNG text key under which a book figure carries the size of its smallest text, in
@@ -100,20 +102,42 @@ def _draw_agg(fig, dpi):
 def _unclipped(ax):
     """The children of ``ax`` that may reach outside it: visible, in the layout and not
     clipped (legends, texts, annotations; clipped lines, patches and images stay inside)."""
+    own = (ax.xaxis, ax.yaxis, ax.patch, *_titles(ax), *ax.spines.values())
     return [a for a in ax.get_children() if a.get_visible() and a.get_in_layout()
             and not (a.get_clip_on() and (a.get_clip_box() is not None or a.get_clip_path() is not None))
-            and a not in ax._axis_map.values() and a not in ax.spines.values()
-            and a is not ax.patch]
+            and not any(a is b for b in own)]
+
+
+def _titles(ax):
+    return ax.title, ax._left_title, ax._right_title
+
+
+def _drawn_extent(ax, renderer):
+    """What ``ax.get_tightbbox(renderer)`` gives right after a draw, at a third of its
+    cost: the draw has placed the titles and axis labels, so only the tick labels are
+    measured again (matplotlib's own measure, ``Axis._get_ticklabel_bboxes``)."""
+    from matplotlib.transforms import Bbox
+
+    boxes = [ax.get_window_extent(renderer)]
+    for axis in (ax.xaxis, ax.yaxis):
+        if ax.axison and axis.get_visible():
+            tlb1, tlb2 = axis._get_ticklabel_bboxes(axis._update_ticks(), renderer)
+            boxes += [*tlb1, *tlb2]
+            boxes += [t.get_window_extent(renderer) for t in (axis.label, axis.offsetText)
+                      if t.get_visible() and t.get_text()]
+    boxes += [t.get_window_extent(renderer) for t in _titles(ax)
+              if t.get_visible() and t.get_text()]
+    boxes += [a.get_tightbbox(renderer) for a in _unclipped(ax)]
+    return Bbox.union([b for b in boxes if b is not None and np.all(np.isfinite(b.extents))])
 
 
 def _fits(fig, renderer) -> bool:
     """Every axes' decorations (tick labels, axis labels, titles, legends, unclipped
-    texts) and every figure text lie inside the figure, and no two of them overlap."""
-    boxes = [ax.get_tightbbox(renderer, bbox_extra_artists=_unclipped(ax))
-             for ax in fig.axes if ax.get_visible()]
+    texts) and every figure text lie inside the figure, and no two of them overlap
+    (``fig`` as just drawn on ``renderer``)."""
+    boxes = [_drawn_extent(ax, renderer) for ax in fig.axes if ax.get_visible()]
     boxes += [t.get_window_extent(renderer) for t in fig.texts
               if t.get_visible() and t.get_text().strip()]
-    boxes = [b for b in boxes if b is not None]
     frame = fig.bbox
     inside = all(frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1
                  for b in boxes)
