@@ -19,7 +19,7 @@ from saf_core.simulated_maps import CI_GRID, MapSettings, agreement_summary, sim
 
 REPO = Path(__file__).resolve().parents[1]
 GRIDS = {
-    "full": {"sign": {"n_cells": 30, "n_ics": 200}, "heaviside": {"n_cells": 10, "n_ics": 200}},
+    "full": {"sign": {"n_cells": 30, "n_ics": 200}, "heaviside": {"n_cells": 30, "n_ics": 200}},
     "ci": CI_GRID,
 }
 
