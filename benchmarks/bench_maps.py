@@ -23,7 +23,7 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from saf_core.simulated_maps import MapSettings, coarse_map, simulated_map
+from saf_core.simulated_maps import CI_GRID, MapSettings, coarse_map, simulated_map
 
 TARGET_CELLS = 900
 #: Every STRIDE-th cell of the 30 x 30 grid (row-major; 97 is prime to 30, so the 10
@@ -94,7 +94,8 @@ def run():
             with tempfile.TemporaryDirectory() as cold:
                 os.environ["SAF_CACHE_DIR"] = cold
                 wall, cpu, load = _timed(lambda: coarse_map(plane))
-            rows.append(dict(name=f"map ci coarse grid ({plane}, 3x3)", value=wall,
+            cells = CI_GRID[plane]["n_cells"]
+            rows.append(dict(name=f"map ci coarse grid ({plane}, {cells}x{cells})", value=wall,
                              baseline=float("nan"), ratio=float("nan"),
                              note=(f"{wall:.1f} s wall / {cpu:.1f} s CPU (load {load:.1f}), "
                                    "designs computed, in-process (goal <= 30 s)")))

@@ -1,6 +1,6 @@
 """A small on-disk cache of JSON results keyed by their arguments and the code that made them.
 
-Used for inverse designs (:mod:`saf_core.design`): a design costs 0.5-5 s and the same
+Used for inverse designs (:mod:`saf_core.design`): a design costs 0.2-1 s of CPU and the same
 ``(q, options)`` comes back in every notebook session and every sweep worker.  Entries
 are keyed by a SHA-256 of the arguments *and* of the source files of the modules that
 compute them, so editing the design code never serves a stale result.  Files are

@@ -64,9 +64,10 @@ polished by SLSQP, minimising the skew along the manifold while keeping every
 frequency ratio inside the resonance-free band it started in; a final minimum-norm
 Newton step brings the targets to machine precision.  The least skewed candidate
 that passes an explicit check on the finished :class:`Chain` is returned.  The
-screen costs one locked-state search per examined pair (about 0.15 s of CPU per pair
-under sign forcing, 0.3-0.5 s under Heaviside forcing, once the kernels are compiled),
-so it runs last, on the least skewed candidates first, and stops at the first clear one.
+screen costs one locked-state search per examined pair (measured 2026-12-17, kernels
+compiled: 0.4-0.7 s of CPU per screened 3-DOF chain under sign forcing and 1.0-1.1 s per
+4-DOF chain under Heaviside forcing, about as much as the design itself), so it runs
+last, on the least skewed candidates first, and stops at the first clear one.
 """
 from __future__ import annotations
 
@@ -652,8 +653,8 @@ def _no_admissible_chain(argument, targets, n, ratio_bound, tol, harmonics, scre
 def _memoized(design):
     """Cache designs by their (hashable) arguments; each call still returns a new Chain.
 
-    A design costs 0.5-5 s and notebooks and sweep workers ask for the same parameter
-    points again and again.  Two layers hold only the numbers (so callers cannot alias
+    A design costs 0.2-1 s of CPU (2-4 masses, measured 2026-12-17) and notebooks and
+    sweep workers ask for the same parameter points again and again.  Two layers hold only the numbers (so callers cannot alias
     each other's chains), failures included: an in-process LRU and a disk cache
     (``saf_core._disk_cache``) keyed by the arguments and this module's source.
     """

@@ -375,10 +375,10 @@ class MapSettings:
 
 #: The coarse grids of the ci build (``make maps MAPS=ci`` and the chapters at
 #: ``FIDELITY=ci``), per plane: 4 probes per cell and designs from 3 starts instead of 12
-#: (other admissible chains than the full map's, 0.5 s of CPU each); 3 x 3 sign cells with
-#: 40 initial conditions, 2 x 2 Heaviside cells with 20 (a Heaviside run costs about 10
-#: times a sign run per decay time: the 4-DOF chains' fast modes switch hundreds of times
-#: per decay time of the slowest; 3 x 3 cells took 51 s of CPU).
+#: (other admissible chains than the full map's); 3 x 3 sign cells with 40 initial
+#: conditions, 2 x 2 Heaviside cells with 20 (chosen when 3 x 3 Heaviside cells took 51 s
+#: of CPU, most of it the basin labeller's locked-state search before that became a closed
+#: form; the 2 x 2 grid now takes about 5 s, the sign grid about 3 s).
 CI_GRID = {"sign": {"n_cells": 3, "n_ics": 40, "probe_ics": 4, "design": {"n_starts": 3}},
            "heaviside": {"n_cells": 2, "n_ics": 20, "probe_ics": 4, "design": {"n_starts": 3}}}
 
