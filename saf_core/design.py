@@ -65,9 +65,9 @@ frequency ratio inside the resonance-free band it started in; a final minimum-no
 Newton step brings the targets to machine precision.  The least skewed candidate
 that passes an explicit check on the finished :class:`Chain` is returned.  The
 screen costs one locked-state search per examined pair (measured 2026-12-17, kernels
-compiled: 0.4-0.7 s of CPU per screened 3-DOF chain under sign forcing and 1.0-1.1 s per
-4-DOF chain under Heaviside forcing, about as much as the design itself), so it runs
-last, on the least skewed candidates first, and stops at the first clear one.
+compiled: 0.16-0.33 s of CPU per screened 3-DOF chain under sign forcing and 0.5-0.6 s
+per 4-DOF chain under Heaviside forcing, about half a design), so it runs last, on the
+least skewed candidates first, and stops at the first clear one.
 """
 from __future__ import annotations
 

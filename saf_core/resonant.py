@@ -102,6 +102,8 @@ OTHER_MODE_NODES = 48
 #: A unit-circle root of the switching polynomial is accepted within this distance
 #: of ``|z| = 1`` (spurious extra cuts are harmless: interval signs come from midpoints).
 ROOT_CIRCLE_TOL = 1e-6
+#: ``(a, b)`` of the averages ``<H e^{i(a theta_i + b theta_j)}>`` the Heaviside pair needs.
+_HEAVISIDE_COMBOS = ((0, 0), (2, 0), (0, 2), (1, 1), (1, -1))
 #: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
 #: examined, and locking widths are searched below it.  Widths measured with
 #: :func:`near_resonances` on the 2-DOF family of :func:`two_dof_chain` (beta = eps =
@@ -419,8 +421,15 @@ class ResonantSlowFlow:
         weights = (width[:, None] * dt).ravel() / (2 * np.pi)
         return phases[:, None], weights
 
+    def _general_freqs(self) -> np.ndarray:
+        """Fourier frequencies along the curve that :meth:`_general_pair` needs."""
+        p, r = self.p, self.r
+        if self._heaviside:
+            return np.array([a * r + b * p for a, b in _HEAVISIDE_COMBOS], dtype=np.int64)
+        return np.array([r, p, 0], dtype=np.int64)
+
     def _general(self, A, psi):
-        i, j, p, r = self.i, self.j, self.p, self.r
+        i, j = self.i, self.j
         others = [k for k in self._others if A[k] != 0]
         m = len(others)
         phases, weights = self._outside_rule(A, psi, others)
@@ -428,13 +437,10 @@ class ResonantSlowFlow:
         if self._heaviside:
             amp_o = A[others] * self._tip[others]
             shifts = base + np.cos(phases) @ amp_o if m else np.array([base])
-            # frequencies of e^{i(a theta_i + b theta_j)}: needed (a, b) combinations
-            combos = [(0, 0), (2, 0), (0, 2), (1, 1), (1, -1)]
-            freqs = np.array([a * r + bb * p for a, bb in combos], dtype=np.int64)
         else:
             b_o = A[others] * self._tip[others] * self._omega[others]
             shifts = np.sin(phases) @ b_o if m else np.array([0.0])
-            freqs = np.array([r, p, 0], dtype=np.int64)
+        freqs = self._general_freqs()
         sums = np.zeros(len(freqs), dtype=complex)
         other_w = np.zeros(m)
         for q, shift in enumerate(shifts):
@@ -447,26 +453,31 @@ class ResonantSlowFlow:
                 other_w += mean * trig
         G = np.zeros(self.n)
         C = np.zeros(2)
+        G[i], G[j], C[0], C[1] = self._general_pair(sums, A[i], A[j], psi)
+        if self._heaviside:
+            G[others] = A[others] * self._tip[others] * self._omega[others] * other_w
+        else:
+            G[others] = other_w
+        return G, C
+
+    def _general_pair(self, sums, a_i, a_j, psi):
+        """``G_i, G_j, C_i, C_j`` of the pair from the curve's Fourier weights ``sums`` (at
+        :meth:`_general_freqs`), the pair amplitudes ``a_i, a_j`` and the slow phase."""
+        i, j, r = self.i, self.j, self.r
         if self._heaviside:
             e_psi = np.exp(1j * psi / r)
-            W = dict(zip(combos, sums))
+            W = dict(zip(_HEAVISIDE_COMBOS, sums))
             # M2[m,k] = <H e_m e_k>, M0[m,k] = <H e_m conj(e_k)>, e_i = e^{i r u}, e_j = e^{ipu} e^{i psi/r}
             M2 = np.array([[W[(2, 0)], W[(1, 1)] * e_psi], [W[(1, 1)] * e_psi, W[(0, 2)] * e_psi**2]])
             M0 = np.array([[W[(0, 0)], W[(1, -1)] * np.conj(e_psi)],     # <H e_m conj(e_k)>
                            [np.conj(W[(1, -1)]) * e_psi, W[(0, 0)]]])
             ss = -0.5 * M2.real + 0.5 * M0.real      # <H sin th_m sin th_k>
             sc = 0.5 * M2.imag + 0.5 * M0.imag       # <H sin th_m cos th_k>, [m, k]
-            bpair = A[[i, j]] * self._tip[[i, j]] * self._omega[[i, j]]
-            G[i], G[j] = bpair @ ss[:, 0], bpair @ ss[:, 1]
-            C[:] = bpair @ sc[:, 0], bpair @ sc[:, 1]
-            G[others] = A[others] * self._tip[others] * self._omega[others] * other_w
-        else:
-            e_i = sums[0]
-            e_j = sums[1] * np.exp(1j * psi / r)
-            G[i], G[j] = e_i.imag, e_j.imag
-            C[:] = e_i.real, e_j.real
-            G[others] = other_w
-        return G, C
+            bpair = np.array([a_i, a_j]) * self._tip[[i, j]] * self._omega[[i, j]]
+            return bpair @ ss[:, 0], bpair @ ss[:, 1], bpair @ sc[:, 0], bpair @ sc[:, 1]
+        e_i = sums[0]
+        e_j = sums[1] * np.exp(1j * psi / r)
+        return e_i.imag, e_j.imag, e_i.real, e_j.real
 
     # -- right-hand side ------------------------------------------------------------
     def rhs(self, A, psi):
@@ -534,36 +545,21 @@ class ResonantSlowFlow:
         return np.where(np.isfinite(a), a, fallback)
 
     def _pair_system(self):
-        """Scaled residual of the pair's ``(A_i, A_j, psi)`` with the other modes at rest."""
+        """Scaled residual of the pair's ``(A_i, A_j, psi)`` with the other modes at rest.
+
+        The locked-state search evaluates it tens of thousands of times per chain, so it
+        skips :meth:`rhs`'s array work: 1:1 pairs average in scalar closed form, other
+        ratios with one Fourier pass along the pair's curve (no outer rule: nothing else
+        moves)."""
         i, j = self.i, self.j
         sc = self.amplitude_scale()[[i, j]]
         rate = max(self.decay[i], self.decay[j])
-        if self.method == "one_to_one":
-            return self._one_to_one_pair_rhs(sc, rate), sc
-
-        def pair_rhs(x):
-            A = np.zeros(self.n)
-            A[[i, j]] = x[:2] * sc
-            if A[i] == 0 or A[j] == 0:
-                return np.full(3, 1e3)
-            dA, dpsi = self.rhs(A, x[2])
-            return np.array([dA[i] / (self.decay[i] * sc[0]), dA[j] / (self.decay[j] * sc[1]),
-                             dpsi / rate])
-
-        return pair_rhs, sc
-
-    def _one_to_one_pair_rhs(self, sc, rate):
-        """The 1:1 pair residual of :meth:`_pair_system` in scalar closed form: with the
-        other modes at rest, the averages need neither quadrature nor arrays, and the
-        locked-state search evaluates this tens of thousands of times per chain."""
-        i, j = self.i, self.j
-        tip_i, tip_j = float(self._tip[i]), float(self._tip[j])
-        w_i, w_j = float(self._omega[i]), float(self._omega[j])
+        s_i, s_j = float(sc[0]), float(sc[1])
         d_i, d_j = float(self.decay[i]), float(self.decay[j])
         c_i, c_j = float(self._coupling[i]), float(self._coupling[j])
-        s_i, s_j = float(sc[0]), float(sc[1])
         detuning, p, r = float(self.detuning), self.p, self.r
-        x0 = float(self.forcing.x0) if self._heaviside else 0.0
+        averages = (self._one_to_one_pair_averages() if self.method == "one_to_one"
+                    else self._general_pair_averages())
 
         def pair_rhs(x):
             a_i, a_j, psi = float(x[0]) * s_i, float(x[1]) * s_j, float(x[2])
@@ -571,22 +567,46 @@ class ResonantSlowFlow:
                 raise ValueError("a trial point left the finite range")   # as rhs() would
             if a_i == 0 or a_j == 0:
                 return np.full(3, 1e3)
-            if self._heaviside:
-                p_i, p_j = a_i * tip_i, a_j * tip_j
-                h0, hs = _heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
-                                                     p_j * math.sin(psi)), x0)
-                G_i, G_j, C_i, C_j = _heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j,
-                                                              psi, h0, h0 - 2 * hs)
-            else:
-                b_i, b_j = a_i * tip_i * w_i, a_j * tip_j * w_j
-                R = math.hypot(b_i + b_j * math.cos(psi), b_j * math.sin(psi))
-                G_i, G_j, C_i, C_j = _sign_pair_averages(b_i, b_j, psi,
-                                                         2 / math.pi if R > 0 else 0.0)
+            G_i, G_j, C_i, C_j = averages(a_i, a_j, psi)
             dpsi = detuning + r * (c_j * C_j / a_j) - p * (c_i * C_i / a_i)
             return np.array([(-d_i * a_i + c_i * G_i) / (d_i * s_i),
                              (-d_j * a_j + c_j * G_j) / (d_j * s_j), dpsi / rate])
 
-        return pair_rhs
+        return pair_rhs, sc
+
+    def _one_to_one_pair_averages(self):
+        """``(a_i, a_j, psi) -> G_i, G_j, C_i, C_j`` of a 1:1 pair alone, in scalar closed form."""
+        tip_i, tip_j = float(self._tip[self.i]), float(self._tip[self.j])
+        w_i, w_j = float(self._omega[self.i]), float(self._omega[self.j])
+        x0 = float(self.forcing.x0) if self._heaviside else 0.0
+
+        def averages(a_i, a_j, psi):
+            if self._heaviside:
+                p_i, p_j = a_i * tip_i, a_j * tip_j
+                h0, hs = _heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
+                                                     p_j * math.sin(psi)), x0)
+                return _heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j, psi,
+                                                h0, h0 - 2 * hs)
+            b_i, b_j = a_i * tip_i * w_i, a_j * tip_j * w_j
+            R = math.hypot(b_i + b_j * math.cos(psi), b_j * math.sin(psi))
+            return _sign_pair_averages(b_i, b_j, psi, 2 / math.pi if R > 0 else 0.0)
+
+        return averages
+
+    def _general_pair_averages(self):
+        """``(a_i, a_j, psi) -> G_i, G_j, C_i, C_j`` of a ``p:r`` pair alone (one
+        :func:`curve_fourier` pass, as :meth:`_general` with no other mode active)."""
+        freqs = self._general_freqs()
+        base = float(self.forcing.x0) if self._heaviside else 0.0
+        A = np.zeros(self.n)
+
+        def averages(a_i, a_j, psi):
+            A[self.i], A[self.j] = a_i, a_j
+            sums = curve_fourier(self._curve(A, psi, base), self._heaviside, freqs,
+                                 ROOT_CIRCLE_TOL)
+            return self._general_pair(sums, a_i, a_j, psi)
+
+        return averages
 
     def _solve(self, pair_rhs, start, tol):
         """Root from ``start`` (scaled), signs folded into ``psi``; None if it fails."""
