@@ -236,13 +236,13 @@ class ExecutionCache:
         return json.loads(metas[0].read_text())["seconds"] if metas else 0.0
 
 
-#: CPU seconds (user + sys of the kernel) of each notebook at paper fidelity, from the
-#: report of a fresh ``make book`` on 2026-12-17 (README).  Only the order matters: a build
-#: without a cache entry for a notebook (a fresh build) still starts the longest ones
-#: first, so the last notebook to finish is a short one.  Unlisted notebooks count as short.
-EXPECTED_CPU_SECONDS = {"05_heaviside_4dof": 229, "07_beyond": 205, "04_three_dof": 125,
-                        "03_two_dof": 41, "06_appendices": 15, "08_near_resonance": 12,
-                        "02_sdof_sign": 5, "01_overview": 4}
+#: CPU seconds (user + sys of the kernel) of each notebook at paper fidelity, measured by
+#: ``make bench-book`` on 2026-12-16 (README).  Only the order matters: a build without a
+#: cache entry for a notebook (a fresh build) still starts the longest ones first, so the
+#: last notebook to finish is a short one.  Unlisted notebooks count as short.
+EXPECTED_CPU_SECONDS = {"05_heaviside_4dof": 720, "04_three_dof": 348, "07_beyond": 315,
+                        "03_two_dof": 145, "08_near_resonance": 30, "06_appendices": 26,
+                        "02_sdof_sign": 7, "01_overview": 6}
 
 
 def schedule(stems, cache: ExecutionCache) -> list[str]:
