@@ -58,17 +58,17 @@ def heaviside_delta_hat(q_tilde, x0):
     :mod:`saf_core._validation`).
     """
     q_tilde = float(snap_to_thresholds(q_tilde, HEAVISIDE_THRESHOLDS))
-    return _heaviside_delta_hat(q_tilde, bool(x0 > 0), bool(x0 < 0))
+    return _heaviside_delta_hat(q_tilde, int(np.sign(x0)))
 
 
 @functools.lru_cache(maxsize=4096)
-def _heaviside_delta_hat(q_tilde: float, x0_positive: bool, x0_negative: bool) -> float:
+def _heaviside_delta_hat(q_tilde: float, x0_sign: int) -> float:
     # remembered: only the sign of x0 matters, and a stability map asks for the same
     # q~ on every row and column
     target = np.pi / q_tilde
-    if x0_positive and 1 < q_tilde < 2:
+    if x0_sign > 0 and 1 < q_tilde < 2:
         lo, hi = 0.0, 1.0
-    elif x0_negative and q_tilde > 2:
+    elif x0_sign < 0 and q_tilde > 2:
         lo, hi = -1.0, 0.0
     else:
         return np.nan
@@ -132,10 +132,18 @@ def heaviside_axial_eigenvalue_ratios(q_tilde, x0_sign: float = 1.0) -> np.ndarr
     return ratios
 
 
+def stable_modes(rows) -> np.ndarray:
+    """Whether each mode's cycle is stable, from axial eigenvalue rows (shape ``(n, n,
+    ...)``, trailing axes for a grid of chains): every eigenvalue of its row finite and
+    negative (a NaN row: no cycle)."""
+    rows = np.asarray(rows, dtype=float)
+    return np.all(np.isfinite(rows) & (rows < 0), axis=1)
+
+
 def code_from_eigenvalues(rows) -> str:
     """``S``/``U`` per mode from a matrix of axial eigenvalue rows -- absolute, or as ratios
     to the decay rates, only their signs matter (NaN row: no cycle)."""
-    return "".join("S" if np.all(np.isfinite(row)) and np.all(row < 0) else "U" for row in rows)
+    return "".join("S" if stable else "U" for stable in stable_modes(rows))
 
 
 def axial_eigenvalues(chain: Chain, forcing) -> np.ndarray:

@@ -27,8 +27,10 @@ class AveragingValidityWarning(UserWarning):
 
 
 def q_matrix_from_ratios(q) -> np.ndarray:
-    """``q_ij = q_{1j}/q_{1i}`` from the paper's ``q_j = q_{1,j+1}`` (``q_11 = 1``)."""
-    full = np.r_[1.0, np.asarray(q, dtype=float)]
+    """``q_ij = q_{1j}/q_{1i}`` from the paper's ``q_j = q_{1,j+1}`` (``q_11 = 1``); ``q`` of
+    shape ``(n-1, ...)`` (trailing axes: a grid of points) gives ``(n, n, ...)``."""
+    q = np.asarray(q, dtype=float)
+    full = np.concatenate([np.ones((1,) + q.shape[1:]), q])
     return full[None, :] / full[:, None]
 
 

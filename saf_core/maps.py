@@ -15,7 +15,7 @@ import numpy as np
 from ._validation import as_positive_vector, as_scalar_in
 from .chain import q_matrix_from_ratios
 from .axial import (code_from_eigenvalues, heaviside_axial_eigenvalue_ratios,
-                    sign_axial_eigenvalue_ratios)
+                    sign_axial_eigenvalue_ratios, stable_modes)
 from .critical import PLANE_LETTERS, planar_saddle_eigenvalue_ratio
 
 
@@ -128,10 +128,8 @@ def stability_map_q(q1, q2) -> StabilityMap:
     """
     x, y = as_positive_vector(q1, "q1"), as_positive_vector(q2, "q2")
     # every grid point at once: q matrices of shape (3, 3, len(y), len(x))
-    full = np.stack([np.ones((y.size, x.size)), *np.meshgrid(x, y)])
-    qm = full[None, :] / full[:, None]
-    ratios = sign_axial_eigenvalue_ratios(qm)
-    stable = np.all(np.isfinite(ratios) & (ratios < 0), axis=1)      # (mode, row, column)
+    qm = q_matrix_from_ratios(np.stack(np.meshgrid(x, y)))
+    stable = stable_modes(sign_axial_eigenvalue_ratios(qm))          # (mode, row, column)
     code = np.array(["".join(letters) for letters in
                      np.where(stable, "S", "U").reshape(3, -1).T], dtype=object)
     code = code.reshape(y.size, x.size)

@@ -490,9 +490,12 @@ class ResonantSlowFlow:
             raise ValueError("`A`: the slow phase is undefined when an amplitude of the pair is zero")
         G, C = self.averages(A, psi)
         dA = -self.decay * A + self._coupling * G
-        dphi = self._coupling[[self.i, self.j]] * C / A[[self.i, self.j]]
-        dpsi = self.detuning + self.r * dphi[1] - self.p * dphi[0]
-        return dA, float(dpsi)
+        return dA, self._slow_phase_rate(A[self.i], A[self.j], C[0], C[1])
+
+    def _slow_phase_rate(self, a_i, a_j, C_i, C_j) -> float:
+        """``dpsi/dt``: the detuning plus the forcing's phase drifts ``c C / A`` of the pair."""
+        c_i, c_j = self._coupling[self.i], self._coupling[self.j]
+        return float(self.detuning + self.r * (c_j * C_j / a_j) - self.p * (c_i * C_i / a_i))
 
     def _stacked(self, x):
         dA, dpsi = self.rhs(x[:-1], x[-1])
@@ -557,7 +560,6 @@ class ResonantSlowFlow:
         s_i, s_j = float(sc[0]), float(sc[1])
         d_i, d_j = float(self.decay[i]), float(self.decay[j])
         c_i, c_j = float(self._coupling[i]), float(self._coupling[j])
-        detuning, p, r = float(self.detuning), self.p, self.r
         averages = (self._one_to_one_pair_averages() if self.method == "one_to_one"
                     else self._general_pair_averages())
 
@@ -568,9 +570,9 @@ class ResonantSlowFlow:
             if a_i == 0 or a_j == 0:
                 return np.full(3, 1e3)
             G_i, G_j, C_i, C_j = averages(a_i, a_j, psi)
-            dpsi = detuning + r * (c_j * C_j / a_j) - p * (c_i * C_i / a_i)
             return np.array([(-d_i * a_i + c_i * G_i) / (d_i * s_i),
-                             (-d_j * a_j + c_j * G_j) / (d_j * s_j), dpsi / rate])
+                             (-d_j * a_j + c_j * G_j) / (d_j * s_j),
+                             self._slow_phase_rate(a_i, a_j, C_i, C_j) / rate])
 
         return pair_rhs, sc
 
@@ -580,18 +582,19 @@ class ResonantSlowFlow:
         w_i, w_j = float(self._omega[self.i]), float(self._omega[self.j])
         x0 = float(self.forcing.x0) if self._heaviside else 0.0
 
-        def averages(a_i, a_j, psi):
-            if self._heaviside:
-                p_i, p_j = a_i * tip_i, a_j * tip_j
-                h0, hs = _heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
-                                                     p_j * math.sin(psi)), x0)
-                return _heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j, psi,
-                                                h0, h0 - 2 * hs)
+        def heaviside(a_i, a_j, psi):
+            p_i, p_j = a_i * tip_i, a_j * tip_j
+            h0, hs = _heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
+                                                 p_j * math.sin(psi)), x0)
+            return _heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j, psi,
+                                            h0, h0 - 2 * hs)
+
+        def sign(a_i, a_j, psi):
             b_i, b_j = a_i * tip_i * w_i, a_j * tip_j * w_j
             R = math.hypot(b_i + b_j * math.cos(psi), b_j * math.sin(psi))
             return _sign_pair_averages(b_i, b_j, psi, 2 / math.pi if R > 0 else 0.0)
 
-        return averages
+        return heaviside if self._heaviside else sign
 
     def _general_pair_averages(self):
         """``(a_i, a_j, psi) -> G_i, G_j, C_i, C_j`` of a ``p:r`` pair alone (one
