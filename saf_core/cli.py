@@ -11,7 +11,8 @@ Subcommands::
 A chain is given either physically (``--masses``/``--stiffnesses``) or by its modal
 ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed with
 :mod:`saf_core.design`; ``--resonance-tol 0.2`` keeps the designed frequencies well
-apart, which the averaged predictions need).
+apart, which the averaged predictions need; ``--screen`` sets the designer's
+locking-width screen: ``prefer``, the default, ``require`` or ``off``).
 
 Exit codes: 0 done; 2 a bad argument (one line on stderr naming it, no usage block);
 1 an I/O failure (damaged or unwritable store, full disk; one line); 130 interrupted
@@ -27,6 +28,9 @@ import numpy as np
 
 CHAIN_HELP = "chain: --masses/--stiffnesses, or --q (sign) / --q-tilde (Heaviside)"
 DESIGN_HELP = "chain to design: --q (sign) or --q-tilde (Heaviside)"
+#: ``screen`` values of the designer (saf_core.design.SCREEN_MODES, not imported here so
+#: that ``saf --help`` starts without the numerics).
+SCREEN_MODES = ("prefer", "require", "off")
 #: Largest sweep grid the CLI accepts (points); larger grids are split into several runs.
 MAX_GRID_POINTS = 100_000
 
@@ -70,8 +74,15 @@ def _add_chain(p, physical=True):
     g.add_argument("--q-tilde", type=_float_or_free, nargs="+", metavar="QT",
                    help="Heaviside ratios q~_1..q~_n, '-' for a free entry")
     g.add_argument("--beta", type=_finite_float, default=0.02, help="damping C = beta*K (0.02)")
+    _add_design_rules(g)
+
+
+def _add_design_rules(g):
     g.add_argument("--resonance-tol", type=_finite_float, default=None,
                    help="designs: keep frequency ratios this far from odd integers")
+    g.add_argument("--screen", choices=SCREEN_MODES, default=None,
+                   help="designs: the locking-width screen (default prefer; off: the "
+                        "designer before it)")
 
 
 def _add_forcing(p, default=None):
@@ -127,8 +138,9 @@ def _make_chain(args, forcing=None):
 
 
 def _design_options(args):
-    tol = getattr(args, "resonance_tol", None)
-    return {} if tol is None else {"resonance_tol": tol}
+    given = {"resonance_tol": getattr(args, "resonance_tol", None),
+             "screen": getattr(args, "screen", None)}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 def _print_chain(ch, out):
@@ -286,8 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar=("START", "STOP", "NUM"),
                    help="one per grid coordinate: NUM values from START to STOP")
     p.add_argument("--beta", type=_finite_float, default=0.02, help="damping C = beta*K (0.02)")
-    p.add_argument("--resonance-tol", type=_finite_float, default=None,
-                   help="designs: keep frequency ratios this far from odd integers")
+    _add_design_rules(p)
     _add_forcing(p, default="sign")
     p.add_argument("--n", type=int, default=4, help="Heaviside: number of masses (4)")
     p.add_argument("--modes", type=int, nargs="+", help="Heaviside: modes of the axes (2 4)")

@@ -16,8 +16,8 @@ Admissible means
   ``x0`` gives the Heaviside force even ones).  By default the widest margin of
   ``PREFERRED_RESONANCE_MARGINS`` that admits a chain is used (20 % from every
   integer down to 2 %, then 2 % from odd integers);
-* with ``screen="prefer"`` or ``"require"`` (opt-in; the default ``"off"`` skips it),
-  also no mode pair inside its locking width (the *screen*,
+* with ``screen="prefer"`` (the default) or ``"require"``, also no mode pair inside
+  its locking width (the *screen*,
   :func:`saf_core.resonant.locking_screen`): near a ratio ``r omega_j ~ p omega_i``
   (1:1, 2:1, 3:1, 3:2) two modes can phase-lock, and the stability letters of the
   paper's independent-phase averaging (eqs. 6-8, Table 1; Tables 3-4) then no longer
@@ -48,13 +48,10 @@ that keeps the margin is the one ``"off"`` returns; the screen only rejects it w
 pair lies inside its locking width, so every ``"off"`` design that passes is kept
 bitwise.
 
-Why the screen is off by default: on the book's 693 design points it changes the
-chain of 34, and of 12 cells of the committed simulated maps
-(``book/data/maps_*.parquet``, whose resimulation redesigns every cell).  The book's
-regression references (``tests/notebook_references``) and those maps would all have
-to be regenerated and reviewed first; the default becomes ``"prefer"`` once that is
-done.  Until then every default design is bitwise the chain of the designer without
-the screen.
+``screen="off"`` is the designer before the screen, bitwise (the margin is the only
+resonance rule, down to 2 % from odd integers); the book keeps it where a chapter
+studies what that designer returned (chapter 7's longer chains, on which the
+independent-phase criterion is put to the test).
 
 Method: targets and constraints are expressed in log parameters, where ``q`` and
 ``q~`` depend smoothly on the parameters through the eigenvalues and the tip
@@ -697,6 +694,7 @@ def _memoized(design):
             targets = options.pop(target_name)
         else:
             return design(*args, **options)  # let Python report the bad call
+        options.setdefault("screen", DEFAULT_SCREEN)   # the default and its name: one entry
         try:
             values = np.asarray(targets, dtype=object)
             if values.ndim != 1:
@@ -748,6 +746,8 @@ def _widest_margin(design, targets, options, allowed=("all", "odd")):
 
 #: Values of the ``screen`` argument of the design functions.
 SCREEN_MODES = ("prefer", "require", "off")
+#: ``screen`` of a design that gives none.
+DEFAULT_SCREEN = "prefer"
 _LOCKED_REASON = "inside a locking width"
 
 
@@ -771,7 +771,7 @@ def _solve_screened(problem: _Problem, build, check_outputs, mode, locking, **kw
 @_memoized
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
                  ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="odd",
-                 screen="off", n_starts=12, seed=0) -> Chain:
+                 screen=DEFAULT_SCREEN, n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose sign-forcing ratios ``q`` equal the targets.
 
     ``q_j = (Phi_{n,j+1} omega_1 / (Phi_{n1} omega_{j+1}))**2`` (the ``q`` after eq. 5,
@@ -807,19 +807,16 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     harmonics : {"odd", "all"}
         With an explicit ``resonance_tol``: keep the margin from odd integer ratios
         only or from every integer ratio.
-    screen : {"off", "prefer", "require"}, optional
+    screen : {"prefer", "require", "off"}, optional
         The locking-width screen under sign forcing
         (:func:`saf_core.resonant.locking_screen`, at any ``eps``: the verdict does not
-        depend on it).  ``"off"`` (default): the margin is the only resonance rule and
-        the default stops at 2 % from odd integers -- the designer before the screen,
-        bitwise.  ``"require"``: admit only chains with no mode pair inside its
-        locking width, else :class:`DesignError`.  ``"prefer"``: the same, but when no
-        clear chain is found at any margin, return the chain ``"off"`` would and warn
-        (``AveragingValidityWarning``, naming the locked pairs), so that every target
-        stays reachable.  The screen is opt-in for now because it changes the chain of
-        34 of the book's 693 design points and 12 cells of its committed simulated
-        maps, whose references must be regenerated and reviewed before the default can
-        become ``"prefer"``.
+        depend on it).  ``"prefer"`` (default): admit only chains with no mode pair
+        inside its locking width, but when no clear chain is found at any margin,
+        return the chain ``"off"`` would and warn (``AveragingValidityWarning``, naming
+        the locked pairs), so that every target stays reachable.  ``"require"``: the
+        same without the fallback (:class:`DesignError`).  ``"off"``: the margin is the
+        only resonance rule and stops at 2 % from odd integers -- the designer before
+        the screen, bitwise.
     n_starts : int, optional
         Number of deterministic starts of the search (the first is the uniform chain).
     seed : int, optional
@@ -856,17 +853,17 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     >>> ch.frequency_ratio_resonances(0.02)
     []
 
-    The screen at work: by default (``screen="off"``) the least skewed chain for
+    The screen at work: without it (``screen="off"``) the least skewed chain for
     ``q = (0.694, 1.328, 1.708)`` keeps 5 % from every integer and puts
     ``omega_4/omega_3`` at 1.05, where modes 3 and 4 lock (mode 3's cycle loses the
-    stability that eq. 7 gives it).  With ``screen="prefer"`` that chain is refused
-    and the design moves to the next margin:
+    stability that eq. 7 gives it).  By default that chain is refused and the design
+    moves to the next margin:
 
     >>> from saf_core.resonant import locking_screen
-    >>> old = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02)
+    >>> old = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02, screen="off")
     >>> round(float(old.omega[3] / old.omega[2]), 3), locking_screen(old, saf.SignForcing(1.0)).summary()
     (1.05, 'modes 3-4 at 1:1 (2.73 decay rates, letters SS -> US)')
-    >>> new = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02, screen="prefer")
+    >>> new = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02)
     >>> round(float(new.omega[3] / new.omega[2]), 3), locking_screen(new, saf.SignForcing(1.0)).clear
     (1.2, True)
 
@@ -970,7 +967,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
 @_memoized
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
                        ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="all",
-                       screen="off", x0=None, n_starts=12, seed=0) -> Chain:
+                       screen=DEFAULT_SCREEN, x0=None, n_starts=12, seed=0) -> Chain:
     """Least skewed admissible chain whose Heaviside ratios ``q~`` equal the targets.
 
     ``q~_i = Phi_ni**2 * eps / (beta*omega_i**2)`` (Table 3; :meth:`Chain.q_tilde`)
@@ -998,9 +995,9 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
         Upper bound of the free entries, default 0.9 (a margin below 1).
     ratio_bound, resonance_tol, harmonics, n_starts, seed
         As in :func:`design_for_q`; the preferred margins are those from every integer.
-    screen : {"off", "prefer", "require"}, optional
-        As in :func:`design_for_q` (default ``"off"``, the designer before the screen),
-        with the screen under ``HeavisideForcing(eps, x0)``.
+    screen : {"prefer", "require", "off"}, optional
+        As in :func:`design_for_q` (default ``"prefer"``; ``"off"`` is the designer
+        before the screen), with the screen under ``HeavisideForcing(eps, x0)``.
     x0 : float, optional
         Offset of the Heaviside forcing the chain is screened for.  The resonant flow
         is unchanged when ``x0`` and every amplitude are scaled together, so only its

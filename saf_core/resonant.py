@@ -83,7 +83,7 @@ import numpy as np
 from scipy import integrate, optimize
 
 from . import _phase_average as pa
-from ._resonant_kernel import curve_fourier
+from ._resonant_kernel import curve_fourier, pair_alone, pair_curve, pair_from_sums
 from ._validation import as_amplitudes, as_finite_scalar
 from ._model_checks import check_chain_forcing
 from .chain import AveragingValidityWarning, Chain
@@ -281,6 +281,8 @@ class ResonantSlowFlow:
         self._coupling = forcing.eps * self._tip / omega
         self._heaviside = isinstance(forcing, HeavisideForcing)
         self._others = [k for k in range(chain.n) if k not in (self.i, self.j)]
+        self._pair_constants = (float(self._tip[self.i]), float(self._tip[self.j]),
+                                float(omega[self.i]), float(omega[self.j]))
 
     @property
     def n(self) -> int:
@@ -360,23 +362,9 @@ class ResonantSlowFlow:
 
     def _curve(self, A, psi, shift):
         """Laurent coefficients of the switching function along the curve, in ``u``."""
-        i, j, p, r = self.i, self.j, self.p, self.r
-        K = max(p, r)
-        coef = np.zeros(2 * K + 1, dtype=complex)
-        coef[K] += shift
-        off = np.array([0.0, psi / r])
-        freq = (r, p)
-        for m, k in enumerate((i, j)):
-            e = np.exp(1j * off[m])
-            if self._heaviside:
-                amp = A[k] * self._tip[k]
-                coef[K + freq[m]] += amp * e / 2
-                coef[K - freq[m]] += amp * np.conj(e) / 2
-            else:
-                amp = A[k] * self._tip[k] * self._omega[k]
-                coef[K + freq[m]] += amp * e / 2j
-                coef[K - freq[m]] -= amp * np.conj(e) / 2j
-        return coef
+        i, j = self.i, self.j
+        return pair_curve(float(A[i]), float(A[j]), *self._pair_constants, float(psi),
+                          self.p, self.r, self._heaviside, float(shift))
 
     def _outside_rule(self, A, psi, others):
         """Nodes (Q, m) and weights (Q,) over the phases of the active modes outside the pair.
@@ -463,21 +451,9 @@ class ResonantSlowFlow:
     def _general_pair(self, sums, a_i, a_j, psi):
         """``G_i, G_j, C_i, C_j`` of the pair from the curve's Fourier weights ``sums`` (at
         :meth:`_general_freqs`), the pair amplitudes ``a_i, a_j`` and the slow phase."""
-        i, j, r = self.i, self.j, self.r
-        if self._heaviside:
-            e_psi = np.exp(1j * psi / r)
-            W = dict(zip(_HEAVISIDE_COMBOS, sums))
-            # M2[m,k] = <H e_m e_k>, M0[m,k] = <H e_m conj(e_k)>, e_i = e^{i r u}, e_j = e^{ipu} e^{i psi/r}
-            M2 = np.array([[W[(2, 0)], W[(1, 1)] * e_psi], [W[(1, 1)] * e_psi, W[(0, 2)] * e_psi**2]])
-            M0 = np.array([[W[(0, 0)], W[(1, -1)] * np.conj(e_psi)],     # <H e_m conj(e_k)>
-                           [np.conj(W[(1, -1)]) * e_psi, W[(0, 0)]]])
-            ss = -0.5 * M2.real + 0.5 * M0.real      # <H sin th_m sin th_k>
-            sc = 0.5 * M2.imag + 0.5 * M0.imag       # <H sin th_m cos th_k>, [m, k]
-            bpair = np.array([a_i, a_j]) * self._tip[[i, j]] * self._omega[[i, j]]
-            return bpair @ ss[:, 0], bpair @ ss[:, 1], bpair @ sc[:, 0], bpair @ sc[:, 1]
-        e_i = sums[0]
-        e_j = sums[1] * np.exp(1j * psi / r)
-        return e_i.imag, e_j.imag, e_i.real, e_j.real
+        tip_i, tip_j, w_i, w_j = self._pair_constants
+        return pair_from_sums(sums, float(a_i), float(a_j), tip_i, tip_j, w_i, w_j,
+                              float(psi), self.r, self._heaviside)
 
     # -- right-hand side ------------------------------------------------------------
     def rhs(self, A, psi):
@@ -597,17 +573,16 @@ class ResonantSlowFlow:
         return heaviside if self._heaviside else sign
 
     def _general_pair_averages(self):
-        """``(a_i, a_j, psi) -> G_i, G_j, C_i, C_j`` of a ``p:r`` pair alone (one
+        """``(a_i, a_j, psi) -> G_i, G_j, C_i, C_j`` of a ``p:r`` pair alone (one compiled
         :func:`curve_fourier` pass, as :meth:`_general` with no other mode active)."""
+        tip_i, tip_j, w_i, w_j = self._pair_constants
+        p, r, heaviside = self.p, self.r, self._heaviside
+        base = float(self.forcing.x0) if heaviside else 0.0
         freqs = self._general_freqs()
-        base = float(self.forcing.x0) if self._heaviside else 0.0
-        A = np.zeros(self.n)
 
         def averages(a_i, a_j, psi):
-            A[self.i], A[self.j] = a_i, a_j
-            sums = curve_fourier(self._curve(A, psi, base), self._heaviside, freqs,
-                                 ROOT_CIRCLE_TOL)
-            return self._general_pair(sums, a_i, a_j, psi)
+            return pair_alone(a_i, a_j, tip_i, tip_j, w_i, w_j, psi, p, r, heaviside, base,
+                              freqs, ROOT_CIRCLE_TOL)
 
         return averages
 

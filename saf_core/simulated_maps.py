@@ -65,6 +65,7 @@ import numpy as np
 from .basins import (InitialConditions, LimitCycleLabeller, _labels_from, basin_fractions,
                      slowest_decay_time)
 from .chain import AveragingValidityWarning, Chain
+from .design import DEFAULT_SCREEN, SCREEN_MODES
 from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from .forcing import HeavisideForcing, SignForcing
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
@@ -325,6 +326,9 @@ class MapSettings:
     #: Extra keyword arguments of the design function (e.g. fewer ``n_starts`` for the
     #: ci coarse grid: other, equally admissible chains, found faster).
     design: dict = field(default_factory=dict)
+    #: The designer's locking-width screen (``screen`` of :func:`saf_core.design_for_q`);
+    #: stores written before it was recorded were designed with ``"off"``.
+    screen: str = DEFAULT_SCREEN
 
     def __post_init__(self):
         if self.plane not in PLANES:
@@ -333,6 +337,15 @@ class MapSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValueError(f"`{name}` must be a positive integer, got {value!r}")
+        if self.screen not in SCREEN_MODES:
+            raise ValueError(f"`screen` must be one of {SCREEN_MODES}, got {self.screen!r}")
+        if "screen" in self.design:
+            raise ValueError("`design` must not hold 'screen': give it as `screen`")
+
+    @classmethod
+    def from_stored(cls, stored: dict) -> "MapSettings":
+        """The settings a store's JSON records (``screen`` ``"off"`` when it has none)."""
+        return cls(**{"screen": "off", **stored})
 
     @classmethod
     def for_plane(cls, plane: str, **changes) -> "MapSettings":
@@ -356,9 +369,10 @@ class MapSettings:
 
     def builder(self):
         if self.plane == "sign":
-            return ChainFromQ(beta=self.beta, eps=self.eps, design=dict(self.design))
+            return ChainFromQ(beta=self.beta, eps=self.eps,
+                              design={**self.design, "screen": self.screen})
         return ChainFromQTilde(n=4, modes=(2, 4), eps=self.eps, beta=self.beta, x0=self.x0,
-                               design=dict(self.design))
+                               design={**self.design, "screen": self.screen})
 
     def study(self) -> MapCellStudy:
         return MapCellStudy(n_ics=self.n_ics, seed=self.seed, probe_ics=self.probe_ics,
@@ -428,8 +442,8 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
         meta = settings_path(store)
         if meta.exists():
             old = json.loads(meta.read_text()).get("settings")
-            try:    # settings written before a field was added have its default
-                same = MapSettings(**old) == settings
+            try:
+                same = MapSettings.from_stored(old) == settings
             except (TypeError, ValueError):
                 same = False
             if not same:
@@ -504,7 +518,7 @@ def read_map(store):
         # a store written before a column existed reads it as empty
         frame[c] = frame[c].fillna("").astype(str) if c in frame.columns else ""
     meta = json.loads(settings_path(store).read_text())
-    return frame, MapSettings(**meta["settings"])
+    return frame, MapSettings.from_stored(meta["settings"])
 
 
 def agreement_summary(frame) -> dict:

@@ -6,11 +6,13 @@ import os
 import shutil
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 
 import saf_core as saf
+from saf_core import cli
 from saf_core.cli import main
 from saf_core.sweeps import read_store
 
@@ -108,7 +110,7 @@ def test_module_and_console_script_entry_points():
 
 
 def test_resonance_tolerance_reaches_the_designer():
-    code, text = run(["design", "--q", "1.711", "3", "--resonance-tol", "0.2"])
+    code, text = run(["design", "--q", "1.711", "3", "--resonance-tol", "0.2", "--screen", "off"])
     assert code == 0
     masses = [float(v) for v in text.split("masses:")[1].splitlines()[0].split()]
     stiff = [float(v) for v in text.split("stiffnesses:")[1].splitlines()[0].split()]
@@ -117,3 +119,22 @@ def test_resonance_tolerance_reaches_the_designer():
     odd = 2 * np.floor((ratios - 1) / 2 + 0.5) + 1
     assert np.all(np.abs(ratios / odd - 1) >= 0.2 - 1e-9)
     assert main(["design", "--q", "3", "3", "--resonance-tol", "-1"], out=io.StringIO()) == 2
+
+
+def test_screen_reaches_the_designer(capsys):
+    # 20 % from odd integers leaves modes 2-3 at 3:2, inside its locking width: the
+    # default warns and keeps the chain, "require" refuses it, "off" is silent
+    argv = ["design", "--q", "1.711", "3", "--resonance-tol", "0.2"]
+    with pytest.warns(saf.AveragingValidityWarning, match="modes 2-3 at 3:2"):
+        code, screened = run(argv)
+    assert code == 0
+    assert main([*argv, "--screen", "require"], out=io.StringIO()) == 2
+    assert "inside a locking width (modes 2-3 at 3:2" in capsys.readouterr().err
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        code, text = run([*argv, "--screen", "off"])
+    assert code == 0 and text == screened
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--screen", "maybe"], out=io.StringIO())
+    assert exc.value.code == 2 and "--screen: invalid choice" in capsys.readouterr().err
+    assert cli.SCREEN_MODES == saf.design.SCREEN_MODES

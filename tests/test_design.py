@@ -87,13 +87,13 @@ def designed(fn, *args, **kwargs):
 
 
 def screened_design(fn, targets, **kwargs):
-    """A design with ``screen="prefer"`` checked against the screen's contract: either the
+    """A default design (``screen="prefer"``) checked against the screen's contract: either the
     chain is admissible (bounds, light damping, no pair inside its locking width; no margin
     is promised) or the design warned that no clear chain exists and returned the chain of
     the designer without the screen."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ch = fn(targets, screen="prefer", **kwargs)
+        ch = fn(targets, **kwargs)
     locked = [w for w in caught if issubclass(w.category, saf.AveragingValidityWarning)
               and "clear of locking" in str(w.message)]
     assert len(locked) == len(caught), [str(w.message) for w in caught]
@@ -116,11 +116,6 @@ def q_design(q):
 @functools.cache
 def fig8_design(q2, q4):
     return designed(saf.design_for_q_tilde, [None, q2, None, q4], eps=EPS, beta=BETA)
-
-
-@functools.cache
-def q_design_screened(q):
-    return designed(saf.design_for_q, list(q), beta=BETA, screen="prefer")
 
 
 def log_skew(ch):
@@ -199,7 +194,7 @@ log_uniform = lambda lo, hi: st.floats(math.log(lo), math.log(hi)).map(math.exp)
 @given(q=st.one_of(st.lists(log_uniform(0.05, 5.0), min_size=1, max_size=1),
                    st.lists(log_uniform(0.1, 3.0), min_size=2, max_size=2)))
 def test_random_q_targets_are_matched(q):
-    ch = designed(saf.design_for_q, q, beta=BETA)   # the default: no screen, 2 % margin
+    ch = designed(saf.design_for_q, q, beta=BETA, screen="off")   # no screen: 2 % margin
     np.testing.assert_allclose(q_of(ch), q, rtol=RTOL, atol=0)
     assert_admissible(ch, screened=False)
     ch = screened_design(saf.design_for_q, q, beta=BETA)
@@ -210,9 +205,9 @@ def test_random_q_targets_are_matched(q):
 @given(q_tilde=st.lists(st.floats(0.2, 1.9), min_size=1, max_size=4),
        scale=log_uniform(0.1, 10.0))
 def test_random_q_tilde_targets_are_matched_and_mass_scale_is_free(q_tilde, scale):
-    default = designed(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
-    np.testing.assert_allclose(q_tilde_of(default, EPS), q_tilde, rtol=RTOL, atol=0)
-    assert_admissible(default, screened=False)
+    off = designed(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA, screen="off")
+    np.testing.assert_allclose(q_tilde_of(off, EPS), q_tilde, rtol=RTOL, atol=0)
+    assert_admissible(off, screened=False)
     ch = screened_design(saf.design_for_q_tilde, q_tilde, eps=EPS, beta=BETA)
     np.testing.assert_allclose(q_tilde_of(ch, EPS), q_tilde, rtol=RTOL, atol=0)
     # q~ is invariant under scaling all masses (not stiffnesses: q~ ~ 1/k).
@@ -464,7 +459,7 @@ def test_a_chain_inside_its_locking_width_is_refused():
     verdict = locking_screen(old, saf.SignForcing(EPS))
     assert not verdict.clear and [r.modes for r in verdict.inside] == [(3, 4)]
     assert verdict.inside[0].independent == "SS" and verdict.inside[0].resonant == "US"
-    new = q_design_screened(LOCKED_Q)
+    new = q_design(LOCKED_Q)
     np.testing.assert_allclose(q_of(new), LOCKED_Q, rtol=RTOL)
     assert locking_screen(new, saf.SignForcing(EPS)).clear
     assert not np.array_equal(new.masses, old.masses)
@@ -494,7 +489,7 @@ def test_a_near_integer_chain_outside_its_width_is_kept_when_the_margin_is_relax
     (row,) = [r for r in verdict.examined if r.modes == (1, 2)]
     assert row.ratio == (3, 1) and row.detuning_in_decay_rates < 1 and row.prediction_holds
     np.testing.assert_allclose(q_of(ch), [0.1, 0.1], rtol=RTOL)
-    preferred = q_design_screened((0.1, 0.1))
+    preferred = q_design((0.1, 0.1))
     w, _ = modal_data(preferred.masses, preferred.stiffnesses)
     assert distance_to_odd(w[1] / w[0]) >= 0.05
 
@@ -502,8 +497,8 @@ def test_a_near_integer_chain_outside_its_width_is_kept_when_the_margin_is_relax
 @pytest.mark.parametrize("q", [(q,) for q in FIG2_Q] + FIG6_9_Q)
 def test_the_screen_leaves_the_paper_points_as_they_were(q):
     """Every paper point passes the screen with the chain designed without it."""
-    np.testing.assert_array_equal(q_design_screened(q).masses, unscreened(q).masses)
-    np.testing.assert_array_equal(q_design_screened(q).stiffnesses, unscreened(q).stiffnesses)
+    np.testing.assert_array_equal(q_design(q).masses, unscreened(q).masses)
+    np.testing.assert_array_equal(q_design(q).stiffnesses, unscreened(q).stiffnesses)
 
 
 @pytest.mark.parametrize("q2, q4", FIG8_Q_TILDE)
@@ -544,19 +539,24 @@ def test_a_target_no_clear_chain_reaches_is_designed_with_a_warning_unless_requi
 
 
 @pytest.mark.parametrize("fn, targets, kwargs", [
-    (saf.design_for_q, LOCKED_Q, dict(beta=BETA)),         # "prefer" moves off 1.05
-    (saf.design_for_q, (2.05, 1.2), dict(beta=BETA)),      # "prefer" warns
-    (saf.design_for_q, (1.14, 1.19), dict(beta=BETA)),     # "prefer" keeps it
+    (saf.design_for_q, LOCKED_Q, dict(beta=BETA)),         # the screen moves off 1.05
+    (saf.design_for_q, (2.05, 1.2), dict(beta=BETA)),      # no clear chain: a warning
+    (saf.design_for_q, (1.14, 1.19), dict(beta=BETA)),     # clear: the unscreened chain
     (saf.design_for_q_tilde, (None, 1.66, None, 1.23), dict(eps=EPS, beta=BETA)),
 ])
-def test_the_default_is_the_designer_without_the_screen(fn, targets, kwargs):
-    """Until the book's references and maps are regenerated under the screen, every
-    default design is bitwise the chain of ``screen="off"``, silently, including the
-    targets where ``"prefer"`` returns another chain or warns."""
-    default = designed(fn, list(targets), **kwargs)
-    off = designed(fn, list(targets), screen="off", **kwargs)
+def test_the_default_is_the_screened_designer(fn, targets, kwargs):
+    """A design that names no ``screen`` is the ``"prefer"`` design, bitwise and with the
+    same warnings; where the screen moves the chain it is not the one of ``"off"``."""
+    results = []
+    for options in ({}, {"screen": "prefer"}):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ch = fn(list(targets), **options, **kwargs)
+        results.append((ch, [str(w.message) for w in caught]))
+    (default, said), (prefer, said_prefer) = results
     for name in ("masses", "stiffnesses"):
-        np.testing.assert_array_equal(getattr(default, name), getattr(off, name))
-    assert default.beta == off.beta
-    if targets == LOCKED_Q:
-        assert not np.array_equal(default.masses, q_design_screened(LOCKED_Q).masses)
+        np.testing.assert_array_equal(getattr(default, name), getattr(prefer, name))
+    assert default.beta == prefer.beta and said == said_prefer
+    assert bool(said) == (targets == (2.05, 1.2))
+    off = designed(fn, list(targets), screen="off", **kwargs)
+    assert np.array_equal(default.masses, off.masses) == (targets != LOCKED_Q)

@@ -2,6 +2,7 @@
 disk cache and the reuse of switched systems they rely on."""
 from __future__ import annotations
 
+import dataclasses
 import json
 from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
@@ -161,6 +162,13 @@ def test_map_store_resumes_refuses_other_settings_and_resimulates(tmp_path):
     with pytest.raises(ValueError, match="`store` .* other settings"):
         simulated_map(MapSettings.for_plane("sign", n_cells=1, n_ics=13), store=store,
                       progress=False)
+    # a store from before the designer's screen (its JSON names none) was designed without it
+    legacy = {k: v for k, v in settings.to_dict().items() if k != "screen"}
+    settings_path(store).write_text(json.dumps({"settings": legacy}))
+    assert read_map(store)[1] == dataclasses.replace(settings, screen="off")
+    with pytest.raises(ValueError, match="`store` .* other settings"):
+        simulated_map(settings, store=store, progress=False)
+    settings_path(store).write_text(json.dumps(meta))
     check = resimulate(frame, stored, n_cells=1)
     assert check["fresh"].tolist() == check["stored"].tolist()
     assert check["max_fraction_change"].tolist() == [0.0]
@@ -169,7 +177,9 @@ def test_map_store_resumes_refuses_other_settings_and_resimulates(tmp_path):
 
 @pytest.mark.parametrize("kwargs, match", [({"plane": "tilde"}, "`plane`"),
                                            ({"n_cells": 0}, "`n_cells`"),
-                                           ({"n_ics": 2.5}, "`n_ics`")])
+                                           ({"n_ics": 2.5}, "`n_ics`"),
+                                           ({"screen": "on"}, "`screen` must be one of"),
+                                           ({"design": {"screen": "off"}}, "`design` must not")])
 def test_map_settings_reject_bad_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
         MapSettings(**kwargs)
