@@ -42,7 +42,9 @@ outcome of a direct test on the cell's own runs:
     none of the direct tests explains the difference, and some frequency ratio
     ``omega_j/omega_i`` lies within :data:`NEAR_RESONANCE` (relative) of a harmonic
     of the forcing (:func:`resonance_margin`), where the passive modes are forced
-    strongly and exchange energy in a way first-order averaging ignores;
+    strongly and exchange energy in a way first-order averaging ignores, or the cell's
+    chain is inside a locking width (column ``clear_of_locking`` False: the designer
+    found no chain its locking-width screen clears, :func:`saf_core.design_for_q`);
 ``"unexplained"``
     none of the above.
 
@@ -68,6 +70,7 @@ from .chain import AveragingValidityWarning, Chain
 from .design import DEFAULT_SCREEN, SCREEN_MODES
 from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from .forcing import HeavisideForcing, SignForcing
+from .resonant import locking_screen
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 
 #: A frequency ratio within this relative distance of a harmonic (see
@@ -231,7 +234,10 @@ class MapCellStudy:
         reached = set(bf.modes_reached)
         missing, extra = predicted - reached, reached - predicted
         margin = resonance_margin(ch, forcing)
-        near = margin < NEAR_RESONANCE
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            clear = locking_screen(ch, forcing).clear
+        near = margin < NEAR_RESONANCE or not clear
         settings = self.settings()
         tau = slowest_decay_time(ch)
         unsettled = float(np.mean((bf.labels == 0) & ~bf.settled))
@@ -285,6 +291,7 @@ class MapCellStudy:
             "reason": ";".join(r for r in REASONS if r in reasons),
             "unsettled": unsettled, "amplitude_off": float(np.mean(off)),
             "amplitude_ratio": amp_ratio, "resonance_margin": margin,
+            "clear_of_locking": clear,
             "probe_fraction": ";".join(f"{k}:{v:g}" for k, v in probe_hits.items()),
             "efolds": ";".join(f"{k}:{v:.3g}" for k, v in efolds.items()),
             "t_mean": float(np.mean(bf.t_final) / tau), "beta": ch.beta,
@@ -293,6 +300,26 @@ class MapCellStudy:
         row.update({f"m{i + 1}": float(m) for i, m in enumerate(ch.masses)})
         row.update({f"k{i + 1}": float(k) for i, k in enumerate(ch.stiffnesses)})
         return row
+
+
+@dataclass(frozen=True)
+class QuietDesigns:
+    """A sweep builder (``ChainFromQ`` or ``ChainFromQTilde``) whose designs do not warn
+    that no chain is clear of locking: :class:`MapCellStudy` records that verdict in the
+    cell's row (``clear_of_locking``) instead of on the workers' stderr."""
+
+    build: object
+
+    def names(self, k):
+        return self.build.names(k)
+
+    def check_point(self, point):
+        self.build.check_point(point)
+
+    def __call__(self, point):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AveragingValidityWarning)
+            return self.build(point)
 
 
 # -- the two planes of the paper -------------------------------------------------------
@@ -369,10 +396,12 @@ class MapSettings:
 
     def builder(self):
         if self.plane == "sign":
-            return ChainFromQ(beta=self.beta, eps=self.eps,
-                              design={**self.design, "screen": self.screen})
-        return ChainFromQTilde(n=4, modes=(2, 4), eps=self.eps, beta=self.beta, x0=self.x0,
+            build = ChainFromQ(beta=self.beta, eps=self.eps,
                                design={**self.design, "screen": self.screen})
+        else:
+            build = ChainFromQTilde(n=4, modes=(2, 4), eps=self.eps, beta=self.beta,
+                                    x0=self.x0, design={**self.design, "screen": self.screen})
+        return QuietDesigns(build)
 
     def study(self) -> MapCellStudy:
         return MapCellStudy(n_ics=self.n_ics, seed=self.seed, probe_ics=self.probe_ics,
@@ -522,13 +551,16 @@ def read_map(store):
 
 
 def agreement_summary(frame) -> dict:
-    """Counts: cells, cells whose modes reached equal the predicted ones, and per reason
-    the number of cells that give it (a cell can give several)."""
+    """Counts: cells, cells whose modes reached equal the predicted ones, per reason the
+    number of cells that give it (a cell can give several) and the cells whose chain is
+    not clear of locking (when the store records it)."""
     ok = frame[frame["error"] == ""] if "error" in frame.columns else frame
     out = {"cells": int(len(frame)), "designed": int(len(ok)), "agree": int(ok["agree"].sum()),
            "disagree": int((~ok["agree"].astype(bool)).sum())}
     for reason in REASONS:
         out[reason] = int(ok["reason"].str.contains(reason, regex=False).sum())
+    if "clear_of_locking" in ok.columns:   # stores from before the designer's screen lack it
+        out["not clear of locking"] = int((~ok["clear_of_locking"].astype(bool)).sum())
     return out
 
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import saf_core as saf
@@ -269,3 +271,20 @@ def test_make_maps_ci_grid_end_to_end(tmp_path):
         assert row["code"] == saf.stability_code_from_q([row["q1"], row["q2"]])
         assert row["agree"] == (row["predicted"] == row["modes_reached"])
         assert row["agree"] or row["reason"]
+
+
+def test_a_cell_without_a_chain_clear_of_locking_says_so_in_its_row_not_in_a_warning():
+    # chapter 4's (2.05, 1.2): every candidate chain has modes 2-3 inside a 1:1 locking
+    # width (tests/test_design.py); (1.14, 1.19) has a clear chain
+    settings = MapSettings.for_plane("sign", n_cells=1, n_ics=6, probe_ics=2)
+    build, study = settings.builder(), settings.study()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        locked, forcing = build((2.05, 1.2))
+        clear, _ = build((1.14, 1.19))
+    with pytest.warns(saf.AveragingValidityWarning, match="clear of locking"):
+        designed = saf.design_for_q([2.05, 1.2], beta=settings.beta)
+    np.testing.assert_array_equal(locked.masses, designed.masses)
+    rows = [study(ch, forcing) for ch in (locked, clear)]
+    assert [bool(r["clear_of_locking"]) for r in rows] == [False, True]
+    assert agreement_summary(pd.DataFrame(rows))["not clear of locking"] == 1
