@@ -16,18 +16,10 @@ EPS = 0.02
 
 @functools.lru_cache(maxsize=None)
 def chain_for_q(q):
-    """A chain for (q1, q2) whose frequency ratios keep at least 10% from every odd integer.
-
-    Averaging over independent phases needs ratios well away from 1 and from the odd
-    harmonics of the relay force (close modes beat slowly), so ask for the widest of
-    20/15/10% the designer can meet: its default would settle for a 2% margin when no
-    wider one admits a chain."""
-    for tol in (0.2, 0.15, 0.1):
-        try:
-            return saf.design_for_q(q, beta=BETA, resonance_tol=tol)
-        except saf.DesignError:
-            continue
-    raise AssertionError(f"no chain for q = {q}")
+    """The default design for (q1, q2): the widest margin from integer frequency ratios
+    that admits a chain no mode pair of which is inside its locking width (averaging over
+    independent phases needs both)."""
+    return saf.design_for_q(q, beta=BETA)
 
 
 @functools.lru_cache(maxsize=None)

@@ -187,7 +187,8 @@ def test_eqs_13_14_thresholds_on_both_sides():
 @pytest.mark.parametrize("q_tilde", [[0.5, 1.66, 0.5, 1.23], [0.5, 1.55, 0.5, 1.55], [0.5, 1.23, 0.5, 1.77]])
 def test_heaviside_4dof_axial_eigenvalues_match_numerical_jacobian(q_tilde):
     eps = 0.05
-    ch = saf.design_for_q_tilde(q_tilde, eps=eps, beta=BETA)
+    # the averaged flow only: the designer's locking-width screen has nothing to decide
+    ch = saf.design_for_q_tilde(q_tilde, eps=eps, beta=BETA, screen="off")
     forcing = saf.HeavisideForcing(eps=eps, x0=0.03)
     sf = saf.SlowFlow(ch, forcing)
     points = saf.axial_points(ch, forcing)
@@ -230,7 +231,7 @@ def test_eq_5_root_is_the_mixed_mode_ratio(q):
                                              ([0.98, 0.5, 0.99, 0.3], True), ([0.5, 0.5, 0.4, 1.02], False)])
 def test_trivial_solution_stable_iff_every_q_tilde_below_one(q_tilde, stable):
     eps, x0 = 0.05, 0.03
-    ch = saf.design_for_q_tilde(q_tilde, eps=eps, beta=BETA)
+    ch = saf.design_for_q_tilde(q_tilde, eps=eps, beta=BETA, screen="off")   # averaged flow only
     forcing = saf.HeavisideForcing(eps, x0)
     sf = saf.SlowFlow(ch, forcing)
     # near the origin the whole orbit lies in the active region: linear growth rates

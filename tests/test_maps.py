@@ -77,7 +77,7 @@ def test_q_tilde_map_matches_heaviside_chains_at_fig_8_points():
     forcing = saf.HeavisideForcing(eps=0.05, x0=0.03)
     for r, c in [(0, 0), (1, 1), (2, 2)]:
         qt = [0.5, m.x[c], 0.5, m.y[r]]
-        ch = saf.design_for_q_tilde(qt, eps=0.05, beta=0.02)
+        ch = saf.design_for_q_tilde(qt, eps=0.05, beta=0.02, screen="off")   # averaged flow only
         assert saf.stability_code(ch, forcing) == m.code[r, c]
     assert m.layers["category"][0, 0] == "mode 2" and m.layers["category"][2, 2] == "mode 4"
     assert m.layers["category"][1, 1] == "bistable"
