@@ -316,10 +316,12 @@ def fault_orphans(tmp: Path):
             survived += 1
         for p in alive:
             p.kill()
-    # Ctrl-C on the command line: one line, exit 130, workers gone, finished rows kept
+    # Ctrl-C on the command line: one line, exit 130, workers gone, finished rows kept.  The
+    # sweep must still be running when the first row lands: 8 points of 24 runs (with the
+    # designs cached) could finish within a second of it, and a signal at exit is no test.
     store = tmp / "cli-int.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "saf_core", "sweep", "--axis", "0.3", "3", "8",
-                             "--study", "basins", "--n-ics", "24", "--workers", "2",
+    proc = subprocess.Popen([sys.executable, "-m", "saf_core", "sweep", "--axis", "0.3", "3", "40",
+                             "--study", "basins", "--n-ics", "100", "--workers", "2",
                              "--no-progress", "--out", str(store)], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
