@@ -171,7 +171,8 @@ def test_kill_9_at_random_moments_resumes_byte_identical(tmp_path, suffix):
 
 def test_sigkill_sigterm_and_ctrl_c_stop_the_pool_workers_too(tmp_path):
     pytest.importorskip("psutil")
-    assert probe_inputs.fault_orphans(tmp_path) == (3, 3)
+    failures = []
+    assert probe_inputs.fault_orphans(tmp_path, failures) == (3, 3), failures
 
 
 def test_ctrl_c_prints_one_line_and_exits_130(tmp_path, monkeypatch, capsys):

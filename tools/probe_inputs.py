@@ -294,10 +294,13 @@ def fault_kill9(tmp: Path, kills=8, seed=1, n_points=12, suffix=".parquet"):
     return injected, injected if identical and not leftovers else 0
 
 
-def fault_orphans(tmp: Path):
-    """SIGKILL / SIGTERM a sweep running on its own process pool: workers must go."""
+def fault_orphans(tmp: Path, failures: list | None = None):
+    """SIGKILL / SIGTERM a sweep running on its own process pool: workers must go.
+
+    ``failures`` (optional) receives one line per fault that was not survived."""
     import psutil
 
+    failures = [] if failures is None else failures
     injected = survived = 0
     for sig in (signal.SIGKILL, signal.SIGTERM):
         store = tmp / f"pool-{int(sig)}.csv"
@@ -314,14 +317,18 @@ def fault_orphans(tmp: Path):
         expected_code = -9 if sig == signal.SIGKILL else 128 + int(sig)
         if not alive and kept and code == expected_code:
             survived += 1
+        else:
+            failures.append(f"{sig!r}: exit {code} (wanted {expected_code}), {len(alive)} of "
+                            f"{len(workers)} workers alive, rows kept: {kept}")
         for p in alive:
             p.kill()
     # Ctrl-C on the command line: one line, exit 130, workers gone, finished rows kept.  The
-    # sweep must still be running when the first row lands: 8 points of 24 runs (with the
-    # designs cached) could finish within a second of it, and a signal at exit is no test.
+    # sweep must still be running when the first row lands, whatever the machine's load:
+    # 8 points of 24 runs could finish within a second of it (a signal at exit tests
+    # nothing), these 200 points of 200 runs take 8 s with every design cached (41 s without).
     store = tmp / "cli-int.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "saf_core", "sweep", "--axis", "0.3", "3", "40",
-                             "--study", "basins", "--n-ics", "100", "--workers", "2",
+    proc = subprocess.Popen([sys.executable, "-m", "saf_core", "sweep", "--axis", "0.3", "3", "200",
+                             "--study", "basins", "--n-ics", "200", "--workers", "2",
                              "--no-progress", "--out", str(store)], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
@@ -336,6 +343,9 @@ def fault_orphans(tmp: Path):
     if code == 130 and err.count("\n") == 1 and "interrupted" in err and not alive \
             and read_store(store).shape[0] >= 1:
         survived += 1
+    else:
+        failures.append(f"Ctrl-C: exit {code}, {len(alive)} of {len(workers)} workers alive, "
+                        f"stderr {err!r}")
     for p in alive:
         p.kill()
     return injected, survived
