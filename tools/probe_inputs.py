@@ -294,6 +294,12 @@ def fault_kill9(tmp: Path, kills=8, seed=1, n_points=12, suffix=".parquet"):
     return injected, injected if identical and not leftovers else 0
 
 
+def _interruptible():
+    """In the child before it starts: Ctrl-C as a shell gives it, whatever this process does
+    with it (a child inherits an ignored SIGINT, and Python then installs no handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def fault_orphans(tmp: Path, failures: list | None = None):
     """SIGKILL / SIGTERM a sweep running on its own process pool: workers must go.
 
@@ -330,7 +336,8 @@ def fault_orphans(tmp: Path, failures: list | None = None):
     proc = subprocess.Popen([sys.executable, "-m", "saf_core", "sweep", "--axis", "0.3", "3", "200",
                              "--study", "basins", "--n-ics", "200", "--workers", "2",
                              "--no-progress", "--out", str(store)], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_interruptible)
     deadline = time.time() + 300
     while time.time() < deadline and not (store.exists() and read_store(store).shape[0]):
         time.sleep(0.2)
@@ -345,7 +352,8 @@ def fault_orphans(tmp: Path, failures: list | None = None):
         survived += 1
     else:
         failures.append(f"Ctrl-C: exit {code}, {len(alive)} of {len(workers)} workers alive, "
-                        f"stderr {err!r}")
+                        f"stderr {err!r}, Ctrl-C in this process: "
+                        f"{signal.getsignal(signal.SIGINT)!r}")
     for p in alive:
         p.kill()
     return injected, survived
