@@ -51,7 +51,8 @@ bitwise.
 ``screen="off"`` is the designer before the screen, bitwise (the margin is the only
 resonance rule, down to 2 % from odd integers); the book keeps it where a chapter
 studies what that designer returned (chapter 7's longer chains, on which the
-independent-phase criterion is put to the test).
+independent-phase criterion is put to the test) and where only the averaged flow is
+drawn, which depends on the chain only through ``q`` or ``q~`` (the slider frames).
 
 Method: targets and constraints are expressed in log parameters, where ``q`` and
 ``q~`` depend smoothly on the parameters through the eigenvalues and the tip
