@@ -554,8 +554,7 @@ class ResonantSlowFlow:
 
     def _one_to_one_pair_averages(self):
         """``(a_i, a_j, psi) -> G_i, G_j, C_i, C_j`` of a 1:1 pair alone, in scalar closed form."""
-        tip_i, tip_j = float(self._tip[self.i]), float(self._tip[self.j])
-        w_i, w_j = float(self._omega[self.i]), float(self._omega[self.j])
+        tip_i, tip_j, w_i, w_j = self._pair_constants
         x0 = float(self.forcing.x0) if self._heaviside else 0.0
 
         def heaviside(a_i, a_j, psi):
