@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 import saf_core as saf
-from saf_core import _switched
+from saf_core.simulation import switched as _switched
 
 REPO = Path(__file__).resolve().parents[1]
-_simulate_module = sys.modules["saf_core.simulate"]
+_simulate_module = sys.modules["saf_core.simulation.simulate"]
 
 
 def _per_call(fn, n, repeat=5):

@@ -23,7 +23,8 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from saf_core.simulated_maps import CI_GRID, MapSettings, coarse_map, simulated_map
+from saf_core import MapSettings, simulated_map
+from saf_core.studies.simulated_maps import CI_GRID, coarse_map
 
 TARGET_CELLS = 900
 #: Every STRIDE-th cell of the 30 x 30 grid (row-major; 97 is prime to 30, so the 10
@@ -56,7 +57,7 @@ def _design_one(builder, point):
 
 
 def _studies(settings, points, workers):
-    from saf_core.sweeps import sweep
+    from saf_core import sweep
 
     with ProcessPoolExecutor(max_workers=workers) as pool:
         sweep(points, settings.builder(), settings.study(), names=settings.names,

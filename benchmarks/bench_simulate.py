@@ -29,8 +29,8 @@ import numpy as np
 from scipy import integrate
 
 import saf_core as saf
-from saf_core.basins import slowest_decay_time
-from saf_core.sweeps import BasinStudy, ChainFromQ, sweep
+from saf_core import BasinStudy, ChainFromQ, sweep
+from saf_core.simulation.basins import slowest_decay_time
 
 
 def _event_restart(ch, forcing, X0, t_span, rtol, atol):

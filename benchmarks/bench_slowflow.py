@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from saf_core.slowflow import sign_average, sign_average_two_modes
+from saf_core.averaging.slowflow import sign_average, sign_average_two_modes
 
 TARGET = 1e-8
 
@@ -118,7 +118,7 @@ NESTED_MAX_N = {"comparable": 8, "dominant": 20}
 
 def scaling_rows():
     from saf_core import _bessel_average as ba
-    from saf_core.slowflow import general_path
+    from saf_core.averaging.slowflow import general_path
 
     rows = []
     for kind in ("comparable", "dominant"):
@@ -168,7 +168,7 @@ def jacobian_rows():
 
 def critical_rows():
     import saf_core as saf
-    from saf_core.slowflow import SlowFlow
+    from saf_core import SlowFlow
 
     class OldFlow(SlowFlow):
         """The pre-issue-11 path: nested quadrature and a central-difference Jacobian."""

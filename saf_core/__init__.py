@@ -5,11 +5,11 @@ multi-degree-of-freedom systems subjected to discontinuous forcing*.
 Public science names are re-exported here; see the submodules for details.  Book
 plumbing (recorded values, static sliders) lives apart in :mod:`saf_core.book`.
 """
-from .chain import AveragingValidityWarning, Chain
-from .forcing import HeavisideForcing, SignForcing
-from .slowflow import SlowFlow, SlowFlowTrajectory
-from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat, heaviside_sdof_rhs
-from .critical import (
+from .model.chain import AveragingValidityWarning, Chain
+from .model.forcing import HeavisideForcing, SignForcing
+from .averaging.slowflow import SlowFlow, SlowFlowTrajectory
+from .averaging.axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat, heaviside_sdof_rhs
+from .averaging.critical import (
     CriticalPoint,
     CriticalPoints,
     amplitude_bounds,
@@ -21,10 +21,9 @@ from .critical import (
     out_of_plane_eigenvalue,
     planar_saddle_eigenvalue_ratio,
     saddle_function,
-    stability_code,
     trivial_point,
 )
-from .maps import (
+from .averaging.maps import (
     StabilityMap,
     q_matrix_from_q,
     stability_code_from_q,
@@ -43,33 +42,36 @@ __all__ = [
     "StabilityMap", "q_matrix_from_q", "stability_code_from_q", "stability_code_from_q_tilde",
     "stability_map_q", "stability_map_q_tilde",
 ]
-from .design import DesignError, design_for_q, design_for_q_tilde
+from .design.search import DesignError
+from .design.targets import design_for_q, design_for_q_tilde
 
 __all__ += ["DesignError", "design_for_q", "design_for_q_tilde"]
 from . import plotting
 
 __all__ += ["plotting"]
-from .resonant import (LockedState, NearResonance, ResonantSlowFlow, ResonantTrajectory,
-                       near_resonances, resonance_clusters, resonant_stability_code,
-                       two_dof_chain)
+from .resonance.flow import ResonantSlowFlow
+from .resonance.locked import LockedState, ResonantTrajectory
+from .resonance.screen import (NearResonance, near_resonances, resonance_clusters,
+                               resonant_stability_code, stability_code)
+from .resonance.two_dof import two_dof_chain
 
 __all__ += ["LockedState", "NearResonance", "ResonantSlowFlow", "ResonantTrajectory",
             "near_resonances", "resonance_clusters", "resonant_stability_code",
             "two_dof_chain"]
-from .simulate import SimulationResult, modal_amplitudes, simulate
-from .basins import (BasinResult, BasinSettings, InitialConditions, LimitCycleLabeller,
-                     LockedCycleLabeller, basin_fractions, label_attractor,
-                     sample_initial_conditions)
+from .simulation.simulate import SimulationResult, modal_amplitudes, simulate
+from .simulation.basins import (BasinResult, BasinSettings, InitialConditions, basin_fractions,
+                                sample_initial_conditions)
+from .simulation.labellers import LimitCycleLabeller, LockedCycleLabeller, label_attractor
 
 __all__ += ["SimulationResult", "modal_amplitudes", "simulate", "BasinResult", "BasinSettings",
             "InitialConditions", "LimitCycleLabeller", "LockedCycleLabeller", "basin_fractions",
             "label_attractor",
             "sample_initial_conditions"]
-from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
-from ._store import StoreError
+from .studies.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
+from .studies.store import StoreError
 
 __all__ += ["BasinStudy", "CodeStudy", "ChainFromQ", "ChainFromQTilde", "read_store", "sweep",
             "StoreError"]
-from .simulated_maps import MapCellStudy, MapSettings, read_map, simulated_map
+from .studies.simulated_maps import MapCellStudy, MapSettings, read_map, simulated_map
 
 __all__ += ["MapCellStudy", "MapSettings", "read_map", "simulated_map"]

@@ -28,7 +28,7 @@ import numpy as np
 
 CHAIN_HELP = "chain: --masses/--stiffnesses, or --q (sign) / --q-tilde (Heaviside)"
 DESIGN_HELP = "chain to design: --q (sign) or --q-tilde (Heaviside)"
-#: ``screen`` values of the designer (saf_core.design.SCREEN_MODES, not imported here so
+#: ``screen`` values of the designer (saf_core.design.search.SCREEN_MODES, not imported here so
 #: that ``saf --help`` starts without the numerics).
 SCREEN_MODES = ("prefer", "require", "off")
 #: Largest sweep grid the CLI accepts (points); larger grids are split into several runs.
@@ -96,7 +96,7 @@ def _add_forcing(p, default=None):
 
 def _check_out(args, overwrite_exists=True):
     """``--out``: known suffix, existing writable folder; checked before any work."""
-    from ._store import store_path
+    from .studies.store import store_path
 
     path = store_path(args.out, "out")
     if not overwrite_exists and path.exists() and not args.overwrite:
@@ -215,7 +215,7 @@ def cmd_basins(args, out):
           "-1 = diverged", file=out)
     print(bf.to_frame().to_string(index=False, float_format=lambda v: f"{v:.4f}"), file=out)
     if path is not None:
-        from ._store import jsonable, write_store
+        from .studies.store import jsonable, write_store
 
         identity = jsonable({"command": "basins", "chain": repr(ch), "forcing": repr(forcing),
                              "n_ics": args.n_ics, "seed": args.seed, "scheme": args.scheme,
@@ -227,7 +227,7 @@ def cmd_basins(args, out):
 
 
 def cmd_sweep(args, out):
-    from .sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
+    from .studies.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
 
     kind = args.forcing or "sign"
     _check_out(args)

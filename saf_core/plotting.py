@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_int, as_positive_scalar
-from .axial import axial_amplitudes
-from .critical import axial_points, mixed_points
+from ._util.validation import as_int, as_positive_scalar
+from .averaging.axial import axial_amplitudes
+from .averaging.critical import axial_points, mixed_points
 
 
 def _spring(ax, x0, x1, y, coils=5, height=0.12, **kw):
@@ -255,7 +255,7 @@ def plot_amplitude_plane(ax, chain, forcing, plane=(0, 1), *, mirror=True, exten
     """The critical points of ``(chain, forcing)`` in the plane of two modal amplitudes.
 
     Draws the single-mode points and the mixed-mode points of the pair ``plane``
-    (0-based modes; :func:`saf_core.critical.axial_points`, :func:`~saf_core.critical.mixed_points`)
+    (0-based modes; :func:`saf_core.averaging.critical.axial_points`, :func:`~saf_core.averaging.critical.mixed_points`)
     with :func:`plot_critical_points`, the origin as an open dot, and axis limits of
     ``extent`` times each mode's single-mode amplitude ``A_k*``: symmetric with the
     mirrored copies (``mirror=True``), else the first quadrant only.
@@ -456,11 +456,11 @@ def plot_simulated_map(axes, frame, x, y, modes, *, boundaries, names=("x", "y")
     """Simulated fraction of each mode over a map (one axis per mode), with the
     predicted stability boundaries on top and the disagreeing cells marked.
 
-    ``frame`` is a map store (:mod:`saf_core.simulated_maps`) with columns
+    ``frame`` is a map store (:mod:`saf_core.studies.simulated_maps`) with columns
     ``names[0], names[1]`` (axis ``labels``, TeX, default the names), ``f_mode<k>``,
     ``agree`` and ``reason``; ``x, y`` are its cell centres; ``boundaries`` maps each
     mode to curves ``[(bx, by), ...]``
-    (:func:`saf_core.simulated_maps.prediction_boundaries`), drawn in black on that
+    (:func:`saf_core.studies.simulated_maps.prediction_boundaries`), drawn in black on that
     mode's axis.  A cell with a disagreement shows the marker of its first reason
     (:data:`REASON_MARKERS`).  Returns the last image (for a colour bar).
     """

@@ -2,7 +2,7 @@
 
 These evaluate the averages of eqs. 2 and 12 directly from their definitions with
 nested ``scipy.integrate.quad`` (breakpoints at the discontinuities), sharing no
-code with ``saf_core._phase_average``.
+code with ``saf_core.averaging.phase_average``.
 """
 import numpy as np
 from scipy import integrate, special

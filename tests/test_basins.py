@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.basins import InitialConditions, forced_levels
+from saf_core import InitialConditions
+from saf_core.simulation.labellers import forced_levels
 
 BETA = 0.02
 EPS = 0.02

@@ -13,7 +13,8 @@ import pytest
 
 import saf_core as saf
 from saf_core import _bessel_average as ba
-from saf_core.slowflow import general_path, heaviside_average, sign_average, sign_average_two_modes
+from saf_core.averaging.slowflow import (general_path, heaviside_average, sign_average,
+                                         sign_average_two_modes)
 
 from reference_averages import (bessel_quad_sign_average, heaviside_fraction_2, monte_carlo_averages,
                                 sign_average_3)
@@ -154,7 +155,7 @@ def test_zero_amplitude_slope_is_the_out_of_plane_eigenvalue_of_eq_9():
     ch = saf.design_for_q([1.14, 1.19], beta=0.02)
     for point in saf.mixed_points(ch, SIGN, modes=(1, 2)):
         J = saf.SlowFlow(ch, SIGN).jacobian(point.amplitudes)
-        assert J[2, 2] == pytest.approx(saf.critical.out_of_plane_eigenvalue(ch, SIGN, point.amplitudes, 3),
+        assert J[2, 2] == pytest.approx(saf.out_of_plane_eigenvalue(ch, SIGN, point.amplitudes, 3),
                                         rel=1e-10)
 
 

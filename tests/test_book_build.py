@@ -133,8 +133,9 @@ def test_book_structure(book):
         captions[stem] = len(re.findall(r'<span class="caption-number">Fig\. \d+\.\d+ </span>', html))
     assert all(n >= 1 for n in captions.values()) and sum(captions.values()) >= 15, captions
     api = (book.html / "book" / "api.html").read_text()
-    for name in ("saf_core.chain.Chain", "saf_core.slowflow.SlowFlow", "saf_core.critical.stability_code",
-                 "saf_core.book.records.record", "saf_core.book.widgets.frame_slider"):
+    for name in ("saf_core.model.chain.Chain", "saf_core.averaging.slowflow.SlowFlow",
+                 "saf_core.resonance.screen.stability_code", "saf_core.book.records.record",
+                 "saf_core.book.widgets.frame_slider"):
         assert f'id="{name}"' in api, name
     bib = (book.html / "book" / "bibliography.html").read_text()
     assert "Choudhury" in bib and "Self-excited oscillations in multi-degree-of-freedom systems" in bib

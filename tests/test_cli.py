@@ -14,7 +14,7 @@ import pytest
 import saf_core as saf
 from saf_core import cli
 from saf_core.cli import main
-from saf_core.sweeps import read_store
+from saf_core import read_store
 
 
 def run(argv):
@@ -137,4 +137,4 @@ def test_screen_reaches_the_designer(capsys):
     with pytest.raises(SystemExit) as exc:
         main([*argv, "--screen", "maybe"], out=io.StringIO())
     assert exc.value.code == 2 and "--screen: invalid choice" in capsys.readouterr().err
-    assert cli.SCREEN_MODES == saf.design.SCREEN_MODES
+    assert cli.SCREEN_MODES == saf.design.search.SCREEN_MODES

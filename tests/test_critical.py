@@ -6,9 +6,8 @@ from hypothesis import strategies as st
 from scipy import optimize, special
 
 import saf_core as saf
-from saf_core.axial import heaviside_delta_hat
-from saf_core.critical import planar_saddle_eigenvalue_ratio
-from saf_core.maps import stability_code_from_q, stability_code_from_q_tilde
+from saf_core import (heaviside_delta_hat, planar_saddle_eigenvalue_ratio, stability_code_from_q,
+                      stability_code_from_q_tilde)
 
 SIGN = saf.SignForcing(eps=0.02)
 BETA = 0.02
@@ -112,9 +111,9 @@ def test_out_of_plane_eigenvalue_eq_9_matches_numerical_jacobian(q):
 def test_eq_10_limits_of_the_out_of_plane_sign():
     # plane (1,2) saddle born at q1 -> 0.5 (delta -> inf): sign(q2/q1 - 2); at q1 -> 2: sign(q2 - 2)
     for q2 in (0.3, 0.99, 1.01, 1.8):
-        qm = saf.maps.q_matrix_from_q([0.5 + 1e-9, q2])
+        qm = saf.q_matrix_from_q([0.5 + 1e-9, q2])
         assert np.sign(planar_saddle_eigenvalue_ratio(qm, (1, 2), 3)) == np.sign(q2 / 0.5 - 2)
-        qm = saf.maps.q_matrix_from_q([2 - 1e-9, q2])
+        qm = saf.q_matrix_from_q([2 - 1e-9, q2])
         assert np.sign(planar_saddle_eigenvalue_ratio(qm, (1, 2), 3)) == np.sign(q2 - 2)
 
 
@@ -287,7 +286,7 @@ def test_planar_saddle_at_equal_contributions_has_limit_eigenvalues():
 
 
 def test_tangent_contributions_of_three_modes_raise_a_clear_error():
-    from saf_core.critical import _tangent_pair_eigenvalues
+    from saf_core.averaging.critical import _tangent_pair_eigenvalues
     sign = saf.SignForcing(eps=0.02)
     ch = saf.design_for_q([0.4, 1.0], beta=0.02)
     flow = saf.SlowFlow(ch, sign)

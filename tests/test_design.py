@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 import saf_core as saf
 from saf_core import design
-from saf_core.design import _modal_log_derivatives
-from saf_core.resonant import locking_screen
+from saf_core.design.kernel import modal_log_derivatives as _modal_log_derivatives
+from saf_core.resonance.screen import locking_screen
 
 BETA = 0.02
 EPS = 0.05
@@ -140,7 +140,7 @@ def test_paper_q_tilde_points_are_reached(q2, q4):
     assert ch.n == 4
     np.testing.assert_allclose(qt[[1, 3]], [q2, q4], rtol=RTOL, atol=0)
     # Modes 1 and 3 must not self-excite (trivial solution stable in them, Table 3).
-    assert qt[0] <= saf.design.DEFAULT_FREE_MAX and qt[2] <= saf.design.DEFAULT_FREE_MAX
+    assert qt[0] <= saf.design.targets.DEFAULT_FREE_MAX and qt[2] <= saf.design.targets.DEFAULT_FREE_MAX
     assert_admissible(ch, saf.HeavisideForcing(EPS, 0.03))
 
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.maps import stability_code_from_q, stability_map_q, stability_map_q_tilde
+from saf_core import stability_code_from_q, stability_map_q, stability_map_q_tilde
 
 SIGN = saf.SignForcing(eps=0.02)
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.resonant import ResonantSlowFlow, two_dof_chain
+from saf_core import ResonantSlowFlow, two_dof_chain
 
 BETA, EPS = 0.02, 0.02
 SIGN = saf.SignForcing(EPS)
@@ -192,7 +192,7 @@ def test_near_resonances_bad_input():
 
 
 def test_locking_screen_names_its_bad_arguments():
-    from saf_core.resonant import locking_screen
+    from saf_core.resonance.screen import locking_screen
 
     ch = two_dof_chain(1.05, 1.5, 0.02)
     with pytest.raises(ValueError, match="`max_order`"):
@@ -204,7 +204,7 @@ def test_locking_screen_names_its_bad_arguments():
 
 
 def test_locking_screen_reports_the_pairs_it_refuses():
-    from saf_core.resonant import locking_screen
+    from saf_core.resonance.screen import locking_screen
 
     verdict = locking_screen(two_dof_chain(1.05, 1.95, 0.02), saf.SignForcing(0.02))
     assert not verdict.clear and verdict.clusters == ()

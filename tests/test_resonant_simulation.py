@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.resonant import (ResonantSlowFlow, locking_screen, near_resonances,
-                               one_to_one_boundary, simulated_amplitudes, two_dof_chain,
-                               weakest_locked_state)
+from saf_core import ResonantSlowFlow, near_resonances, two_dof_chain
+from saf_core.resonance.screen import locking_screen
+from saf_core.resonance.two_dof import one_to_one_boundary, weakest_locked_state
+from saf_core.studies.amplitudes import simulated_amplitudes
 
 BETA, EPS = 0.02, 0.02
 SIGN = saf.SignForcing(EPS)

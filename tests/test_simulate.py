@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from scipy import integrate
 
 import saf_core as saf
-from saf_core.simulate import modal_amplitudes, simulate
+from saf_core import modal_amplitudes, simulate
 
 CHAINS = {
     2: saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02),

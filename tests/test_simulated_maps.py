@@ -13,13 +13,13 @@ import pandas as pd
 import pytest
 
 import saf_core as saf
-from saf_core import _disk_cache
-from saf_core._switched import build_switched_system, switched_system
-from saf_core.simulated_maps import (CI_GRID, DRIFT, SLOW_EFOLDS, MapCellStudy,
-                                     MapSettings, _continued, _label0_reasons,
-                                     _off_prediction, _probe_ics, _still_moving,
-                                     agreement_summary, cell_centres, read_map, resimulate,
-                                     resonance_margin, settings_path, simulated_map)
+from saf_core._util import disk_cache as _disk_cache
+from saf_core.simulation.switched import build_switched_system, switched_system
+from saf_core import MapCellStudy, MapSettings, read_map, simulated_map
+from saf_core.studies.simulated_maps import (CI_GRID, DRIFT, SLOW_EFOLDS, _continued,
+                                             _label0_reasons, _off_prediction, _probe_ics,
+                                             _still_moving, agreement_summary, cell_centres,
+                                             resimulate, resonance_margin, settings_path)
 
 SIGN = saf.SignForcing(0.02)
 

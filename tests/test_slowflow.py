@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from scipy import special
 
 import saf_core as saf
-from saf_core.slowflow import heaviside_average, sign_average, sign_average_two_modes
+from saf_core.averaging.slowflow import heaviside_average, sign_average, sign_average_two_modes
 
 from reference_averages import heaviside_fraction_2, mean_abs_tip_velocity, sign_average_3
 

@@ -14,7 +14,7 @@ import pytest
 import saf_core as saf
 from saf_core import StoreError
 from saf_core.cli import main
-from saf_core.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
+from saf_core import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import probe_inputs  # noqa: E402
@@ -179,7 +179,7 @@ def test_ctrl_c_prints_one_line_and_exits_130(tmp_path, monkeypatch, capsys):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(saf.sweeps, "sweep", interrupted)
+    monkeypatch.setattr(saf.studies.sweeps, "sweep", interrupted)
     code = main(["sweep", "--axis", "0.3", "3", "2", "--out", str(tmp_path / "r.csv")],
                 out=io.StringIO())
     err = capsys.readouterr().err
@@ -192,7 +192,7 @@ def test_full_disk_is_one_line_exit_1(tmp_path, monkeypatch, capsys):
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(saf.sweeps, "write_store", full)
+    monkeypatch.setattr(saf.studies.sweeps, "write_store", full)
     code = main(["sweep", "--axis", "0.3", "3", "2", "--study", "code", "--workers", "1",
                  "--no-progress", "--out", str(tmp_path / "r.csv")], out=io.StringIO())
     err = capsys.readouterr().err

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 import saf_core as saf
-from saf_core.sweeps import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
+from saf_core import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep
 
 POINTS_2DOF = [(0.3,), (1.0,), (3.0,)]
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core.sweeps import ChainFromQ, ChainFromQTilde, CodeStudy, sweep
+from saf_core import ChainFromQ, ChainFromQTilde, CodeStudy, sweep
 
 OFFSET = 1e-6
 SIGN_2DOF = [t * f for t in (0.5, 1.0, 2.0) for f in (1 - OFFSET, 1.0, 1 + OFFSET)]
@@ -42,7 +42,7 @@ def heaviside_mode_exact(qt):
 def test_ulps_from_a_threshold_count_as_on_it():
     on = np.nextafter(0.5, 1.0)
     assert saf.stability_code_from_q([on]) == saf.stability_code_from_q([0.5]) == "SU"
-    assert np.isnan(saf.critical.mixed_mode_ratio(np.nextafter(2.0, 0.0)))
+    assert np.isnan(saf.mixed_mode_ratio(np.nextafter(2.0, 0.0)))
     assert saf.stability_code_from_q([0.5 * (1 + 1e-12)]) == "SS"      # beyond a few ulps
 
 
@@ -108,7 +108,7 @@ def test_heaviside_sweep_agrees(tmp_path):
 CHILD = r"""
 import json, sys
 from concurrent.futures import ThreadPoolExecutor
-from saf_core.sweeps import ChainFromQ, CodeStudy, sweep
+from saf_core.studies.sweeps import ChainFromQ, CodeStudy, sweep
 pts = [(0.5, 0.5), (1.0, 0.5), (0.5, 1.0), (1.0, 2.0)]
 with ThreadPoolExecutor(1) as pool:
     df = sweep(pts, ChainFromQ(design={"resonance_tol": 0.0}), CodeStudy(), executor=pool,

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import saf_core as saf
 from saf_core.cli import build_parser, main
-from saf_core.sweeps import ChainFromQ, CodeStudy, sweep
+from saf_core import ChainFromQ, CodeStudy, sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import probe_inputs  # noqa: E402

@@ -3,7 +3,7 @@
 ``--fidelity full`` writes the stores the book reads, ``book/data/maps_sign.parquet``
 and ``book/data/maps_heaviside.parquet``, each with its settings in a ``.json`` next to
 it (commit both).  ``--fidelity ci`` computes the coarse grid of the ci build
-(``saf_core.simulated_maps.CI_GRID``, also what chapters 4 and 5 compute at
+(``saf_core.studies.simulated_maps.CI_GRID``, also what chapters 4 and 5 compute at
 ``FIDELITY=ci``) into ``_build/maps-ci/``.
 Runs are resumable: interrupt and rerun the same command to finish the missing cells.
 Designs are cached on disk (``SAF_CACHE_DIR``), so a rerun after a code change that
@@ -15,7 +15,8 @@ import argparse
 import time
 from pathlib import Path
 
-from saf_core.simulated_maps import CI_GRID, MapSettings, agreement_summary, simulated_map
+from saf_core import MapSettings, simulated_map
+from saf_core.studies.simulated_maps import CI_GRID, agreement_summary
 
 REPO = Path(__file__).resolve().parents[1]
 GRIDS = {

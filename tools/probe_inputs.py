@@ -36,7 +36,7 @@ if str(ROOT) not in sys.path:
 
 import saf_core as saf  # noqa: E402
 from saf_core.cli import main as cli_main  # noqa: E402
-from saf_core.sweeps import CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep  # noqa: E402
+from saf_core import CodeStudy, ChainFromQ, ChainFromQTilde, read_store, sweep  # noqa: E402
 
 #: Hostile values tried for every argument.
 POOL = [None, "", "a", "1.0", True, math.nan, math.inf, -math.inf, -1, 0, -0.0, 1e-320,
@@ -244,7 +244,7 @@ import dataclasses, sys, time
 from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import saf_core as saf
-from saf_core.sweeps import sweep
+from saf_core.studies.sweeps import sweep
 
 @dataclasses.dataclass(frozen=True)
 class Build:

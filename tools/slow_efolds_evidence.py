@@ -6,7 +6,7 @@ limit.  How many e-foldings of the predicted growth rate does a run need to leav
 a cycle?  For every stored cell with a reached-but-unstable mode ``k``, the runs the
 map labelled ``k`` (at most ``--runs`` of them) are simulated without early stop to
 ``--t-end`` slowest decay times, labelled every half decay time (frequency from the
-switches of the last decay time, as in :mod:`saf_core.basins`), and the time they
+switches of the last decay time, as in :mod:`saf_core.simulation.basins`), and the time they
 last carry label ``k`` is recorded.  ``lambda t_leave`` is then the number of
 e-foldings the instability took to show; runs still on ``k`` at ``--t-end`` are
 censored.  The summary compares the runs still on the cycle at the maps' time limit
@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from saf_core.axial import axial_eigenvalues
-from saf_core.basins import LockedCycleLabeller, basin_fractions, slowest_decay_time
-from saf_core.simulate import modal_amplitudes, simulate
-from saf_core.simulated_maps import cell_chain, read_map
+from saf_core import (LockedCycleLabeller, axial_eigenvalues, basin_fractions, modal_amplitudes,
+                      read_map, simulate)
+from saf_core.simulation.basins import slowest_decay_time
+from saf_core.studies.simulated_maps import cell_chain
 
 
 def _leave_time(ch, forcing, labeller, x0, v0, k, tau, t_end):

@@ -24,7 +24,7 @@ def warm() -> float:
         saf.basin_fractions(ch, forcing, n_ics=2, t_max=1.0, progress=False, n_workers=1)
         flow = saf.SlowFlow(ch, forcing)
         flow.rhs(np.array([0.3, 0.2, 0.1]))
-    from saf_core._design_kernel import modal_log_derivatives
+    from saf_core.design.kernel import modal_log_derivatives
 
     modal_log_derivatives(np.zeros(6))   # the design search's modal data
     return time.perf_counter() - start

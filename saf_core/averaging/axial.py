@@ -2,7 +2,7 @@
 
 The closed forms of eqs. 6-7 (sign forcing, Section 2.3.1 for ``n`` modes) and of eqs.
 13, 14, 18 (Heaviside forcing) for the axial critical points ``A = A_k* e_k``.  They live
-below :mod:`saf_core.critical` and :mod:`saf_core.resonant`, which both build on them.
+below :mod:`saf_core.averaging.critical` and :mod:`saf_core.resonance`, which both build on them.
 """
 from __future__ import annotations
 
@@ -11,14 +11,14 @@ import functools
 import numpy as np
 from scipy import optimize
 
-from ._model_checks import check_chain_forcing as _check
-from ._validation import snap_to_thresholds
-from .chain import Chain
-from .forcing import SignForcing, sign_cycle_amplitudes
+from ..model.checks import check_chain_forcing as _check
+from .._util.validation import snap_to_thresholds
+from ..model.chain import Chain
+from ..model.forcing import SignForcing, sign_cycle_amplitudes
 
 #: Thresholds of the sign-forcing ratios ``q_ij`` (Tables 1-2): a ratio within a few
 #: ulps of one counts as on it, and on it the strict inequalities fail (see
-#: :mod:`saf_core._validation`).
+#: :mod:`saf_core._util.validation`).
 SIGN_THRESHOLDS = (0.5, 1.0, 2.0)
 
 #: Thresholds of the Heaviside ratios ``q~`` (Tables 3-4).
@@ -55,7 +55,7 @@ def heaviside_delta_hat(q_tilde, x0):
     Returns NaN when no limit cycle exists: for ``x0 > 0`` one exists iff
     ``1 < q~ < 2`` (stable, Table 4); for ``x0 < 0`` an unstable one exists iff ``q~ > 2``.
     A ``q~`` within a few ulps of 1 or 2 counts as on the threshold (no cycle; see
-    :mod:`saf_core._validation`).
+    :mod:`saf_core._util.validation`).
     """
     q_tilde = float(snap_to_thresholds(q_tilde, HEAVISIDE_THRESHOLDS))
     return _heaviside_delta_hat(q_tilde, int(np.sign(x0)))

@@ -73,7 +73,7 @@ TINY_RATIO = 1e-6
 JAC_TINY_RATIOS = (TINY_RATIO, 1e-5, 1e-4, 1e-3, 1e-2)
 JAC_COST_LIMIT = 3e4
 #: The same widening for the averages themselves, beyond RHS_COST_LIMIT and only up to
-#: 1e-4 (measured error <= 7e-10 there).  :func:`saf_core.slowflow.general_path` sends
+#: 1e-4 (measured error <= 7e-10 there).  :func:`saf_core.averaging.slowflow.general_path` sends
 #: such cases to the nested quadrature when there are at most 6 active modes.
 RHS_TINY_RATIOS = (TINY_RATIO, 1e-5, 1e-4)
 RHS_COST_LIMIT = 1.5e5
@@ -348,7 +348,7 @@ def sign_average(a, *, want_jac=False, tol=RHS_TOL, jac_tol=JAC_TOL):
     Examples
     --------
     >>> import numpy as np
-    >>> from saf_core.slowflow import sign_average_two_modes
+    >>> from saf_core.averaging.slowflow import sign_average_two_modes
     >>> G = sign_average(np.array([1.0, 0.3]))              # eqs. 3-4 in closed form
     >>> bool(np.allclose(G, sign_average_two_modes(1.0, 0.3), atol=1e-10))
     True

@@ -15,14 +15,13 @@ import math
 import numpy as np
 from scipy import optimize, special
 
-from ._validation import (ArgumentTypeError, as_int, as_positive_vector, as_scalar_in,
+from .._util.validation import (ArgumentTypeError, as_int, as_positive_vector, as_scalar_in,
                           as_seed, snap_to_thresholds)
-from ._model_checks import check_chain_forcing
+from ..model.checks import check_chain_forcing
 from .axial import (HEAVISIDE_THRESHOLDS, SIGN_THRESHOLDS, axial_amplitudes, axial_eigenvalues,
                     code_from_eigenvalues)
-from .chain import Chain
-from .forcing import SignForcing
-from .resonant import warn_if_resonant
+from ..model.chain import Chain
+from ..model.forcing import SignForcing
 from .slowflow import SlowFlow, elliptic_b, rest_fraction, sign_average_two_modes
 
 #: Accuracy of the Jacobians used for Newton steps in :func:`find_critical_points`.
@@ -151,31 +150,7 @@ def axial_points(chain: Chain, forcing) -> CriticalPoints:
 
 def axial_stability(chain: Chain, forcing) -> np.ndarray:
     """Boolean per mode: its single-mode limit cycle exists and is stable (Tables 1, 3)."""
-    return np.array([c == "S" for c in stability_code(chain, forcing, check_resonances=False)])
-
-
-def stability_code(chain: Chain, forcing, check_resonances: bool = True) -> str:
-    """One letter per mode, ``S`` if its single-mode limit cycle exists and is stable, else ``U``.
-
-    Examples
-    --------
-    >>> import saf_core as saf
-    >>> ch = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
-    >>> saf.stability_code(ch, saf.SignForcing(0.02))
-    'SS'
-
-    Notes
-    -----
-    The letters assume independent modal phases.  When a mode pair lies within
-    ``saf_core.resonant.LOCKING_SCAN`` decay rates of a 1:1 ratio, the resonant slow flow
-    of that pair is solved as well, and an
-    :class:`AveragingValidityWarning` names the corrected code if it differs (see
-    :func:`saf_core.resonant_stability_code`); ``check_resonances=False`` skips this.
-    """
-    code = code_from_eigenvalues(axial_eigenvalues(chain, forcing))
-    if check_resonances:
-        warn_if_resonant(chain, forcing, code)
-    return code
+    return np.array([c == "S" for c in code_from_eigenvalues(axial_eigenvalues(chain, forcing))])
 
 
 def trivial_point(chain: Chain, forcing) -> CriticalPoint:
@@ -291,7 +266,7 @@ def planar_saddle_eigenvalue_ratio(q_matrix, pair, mode):
 
     Examples
     --------
-    >>> from saf_core.chain import q_matrix_from_ratios
+    >>> from saf_core.model.chain import q_matrix_from_ratios
     >>> q = q_matrix_from_ratios([1.14, 1.19])    # the point of Fig. 6(c)
     >>> round(planar_saddle_eigenvalue_ratio(q, (1, 2), 3), 4)
     0.4871

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_positive_vector, as_scalar_in
-from .chain import q_matrix_from_ratios
+from .._util.validation import as_positive_vector, as_scalar_in
+from ..model.chain import q_matrix_from_ratios
 from .axial import (code_from_eigenvalues, heaviside_axial_eigenvalue_ratios,
                     sign_axial_eigenvalue_ratios, stable_modes)
 from .critical import PLANE_LETTERS, planar_saddle_eigenvalue_ratio

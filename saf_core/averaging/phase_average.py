@@ -15,7 +15,7 @@ modes.  Modes with zero amplitude enter only through exact moments of ``cos`` an
 algorithm in vectorised numpy at n = 4; numba is already needed by the simulator).
 
 Everything here works on non-negative contributions; signs are restored by the
-callers in :mod:`saf_core.slowflow`.
+callers in :mod:`saf_core.averaging.slowflow`.
 """
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def cluster_derivative(v):
 
 
 @lru_cache(maxsize=8)
-def _piece_rule(nodes: int):
+def piece_rule(nodes: int):
     """Gauss-Legendre rule on [0, 1] after the clustering map."""
     v, w = np.polynomial.legendre.leggauss(nodes)
     v = (v + 1) / 2
@@ -136,7 +136,7 @@ def nested_expectation(amplitudes, inner, scale, shift, columns, nodes=NODES_PER
     powers = np.array([[col.exponents(j) for j in order] for col in cols], dtype=np.int64)
     powers = powers.reshape(len(cols), amps.size, 2)
     reach = np.concatenate([[0.0], np.cumsum(amps)])
-    t, dt = _piece_rule(nodes)
+    t, dt = piece_rule(nodes)
 
     # F_j(c) = E[F_{j+1}(c + p_j cos(phi_j)) w_j], from the innermost level out, each
     # stored as an interpolant on its range [-reach_j, reach_j].
@@ -185,7 +185,7 @@ def heaviside_pair(big, small, shift, nodes=NODES_PER_PIECE):
     >>> bool(np.array_equal(heaviside_pair(0.5, 0.3, 0.1), both))
     True
     """
-    t, dt = _piece_rule(nodes)
+    t, dt = piece_rule(nodes)
     kinks = np.array([-shift - big, -shift + big])
     return _phase_integral(_ORIGIN, kinks, small, t, dt, _PAIR_POWERS, _PAIR_FUNCS, big, shift,
                            HEAVISIDE, _EMPTY_TABLE, _EMPTY, _EMPTY, _EMPTY)[0]

@@ -14,9 +14,9 @@ with independent phases uniform on ``[0, 2*pi)``.  Amplitudes may be signed (the
 flow is odd in each ``A_i``, as in the symmetric phase portraits of Fig. 2).
 
 Two general paths compute ``G`` and ``P`` for any ``n``: the nested phase quadrature
-of :mod:`saf_core._phase_average` (fast for few modes or one dominant contribution,
+of :mod:`saf_core.averaging.phase_average` (fast for few modes or one dominant contribution,
 but growing about 3x per mode when contributions are comparable) and the
-Bessel-product integrals of :mod:`saf_core._bessel_average` (cost polynomial in
+Bessel-product integrals of :mod:`saf_core.averaging.bessel_average` (cost polynomial in
 ``n``); ``method="quadrature"`` picks the cheaper one per evaluation.  The Jacobian
 is exact: differentiated closed forms, or Bessel-product integrals.
 """
@@ -27,13 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import integrate, special
 
-from . import _bessel_average as ba
-from . import _phase_average as pa
-from ._validation import (as_amplitudes, as_choice, as_finite_array, as_finite_scalar,
+from . import bessel_average as ba
+from . import phase_average as pa
+from .._util.validation import (as_amplitudes, as_choice, as_finite_array, as_finite_scalar,
                           as_positive_scalar, as_scalar_in)
-from ._model_checks import check_chain_forcing
-from .chain import Chain
-from .forcing import HeavisideForcing, SignForcing
+from ..model.checks import check_chain_forcing
+from ..model.chain import Chain
+from ..model.forcing import HeavisideForcing, SignForcing
 
 METHODS = ("auto", "closed_form", "quadrature", "nested", "bessel")
 #: :meth:`SlowFlow.integrate` stops a trajectory whose amplitudes exceed this many times
@@ -160,7 +160,7 @@ def sign_average(a, *, nodes=pa.NODES_PER_PIECE):
     """General-path ``G(a)`` for non-negative contributions ``a`` (n,), any ``n``.
 
     The largest contribution's phase is integrated in closed form, the others by
-    the nested quadrature of :mod:`saf_core._phase_average`.
+    the nested quadrature of :mod:`saf_core.averaging.phase_average`.
     """
     a = np.asarray(a, dtype=float)
     if not np.any(a > 0):

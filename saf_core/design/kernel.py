@@ -21,7 +21,7 @@ def modal_log_derivatives(log_params):
     ``[log lam; log tip]`` with respect to ``[log m_1..m_n, log k_1..k_n]``, from the
     standard first-order perturbation formulas of the symmetric pencil ``(K, M)`` with
     mass-normalised modes signed so that the tip entry is positive (as
-    :func:`saf_core._modal.modal_decomposition`).
+    :func:`saf_core.model.modal.modal_decomposition`).
     """
     n = log_params.size // 2
     m = np.exp(log_params[:n])

@@ -18,7 +18,7 @@ Admissible means
   integer down to 2 %, then 2 % from odd integers);
 * with ``screen="prefer"`` (the default) or ``"require"``, also no mode pair inside
   its locking width (the *screen*,
-  :func:`saf_core.resonant.locking_screen`): near a ratio ``r omega_j ~ p omega_i``
+  :func:`saf_core.resonance.screen.locking_screen`): near a ratio ``r omega_j ~ p omega_i``
   (1:1, 2:1, 3:1, 3:2) two modes can phase-lock, and the stability letters of the
   paper's independent-phase averaging (eqs. 6-8, Table 1; Tables 3-4) then no longer
   hold.  The screen solves the resonant slow flow of every pair near such a ratio at
@@ -34,7 +34,7 @@ Admissible means
   no clear chain, ``"prefer"`` returns the chain of ``"off"`` and warns
   (``AveragingValidityWarning``); ``"require"`` raises :class:`DesignError`;
 * every mode lightly damped, ``beta*omega_i/2 <= LIGHT_DAMPING_LIMIT`` (the
-  assumption behind the averaging of eq. 2), so :class:`~saf_core.chain.Chain`
+  assumption behind the averaging of eq. 2), so :class:`~saf_core.model.chain.Chain`
   issues no warning.  Scaling all masses lowers every frequency and changes neither
   ``q`` nor ``q~``, so by default ``m_1 = 1`` is raised when this needs it; with an
   explicit ``mass_scale`` (or ``omega1``) it becomes a constraint on the design;
@@ -69,26 +69,20 @@ least skewed candidates first, and stops at the first clear one.
 """
 from __future__ import annotations
 
-import collections
-import functools
-import heapq
-import inspect
 import math
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
-from . import (_bessel_average, _design_kernel, _disk_cache, _modal, _phase_average,
-               _resonant_kernel, _validation, axial, chain as _chain_module,
-               forcing as _forcing_module, resonant, slowflow)
-from ._validation import (as_choice, as_finite_scalar, as_int, as_positive_scalar,
-                          as_positive_vector, as_scalar_in, as_seed)
-from ._modal import stiffness_matrix
-from .chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
-from .forcing import HeavisideForcing, SignForcing
+from .._util.validation import (as_choice, as_finite_scalar, as_int, as_positive_scalar,
+                                as_positive_vector, as_scalar_in, as_seed)
+from ..model.modal import stiffness_matrix
+from ..model.chain import LIGHT_DAMPING_LIMIT, AveragingValidityWarning, Chain
+from ..model.forcing import HeavisideForcing, SignForcing
+from .cache import memoized
+from .search import (DEFAULT_SCREEN, LOCKED_REASON, SCREEN_MODES, DesignError, Problem,
+                     failure_summary, marked, screened, solve)
 
 #: Default bound on every mass ratio ``m_i/m_1`` and stiffness ratio ``k_i/k_1``.
 DEFAULT_RATIO_BOUND = 1e3
@@ -106,7 +100,7 @@ PREFERRED_RESONANCE_MARGINS = ((0.2, "all"), (0.15, "all"), (0.1, "all"), (0.05,
 SCREENED_LAST_MARGIN = 0.0
 #: ``eps`` of the sign forcing under which :func:`design_for_q` screens a candidate.  The
 #: verdict is the same for every ``eps`` (the resonant flow scales with it, see
-#: :func:`saf_core.resonant.locking_screen`), so the design needs none.
+#: :func:`saf_core.resonance.screen.locking_screen`), so the design needs none.
 SCREEN_SIGN_EPS = 1.0
 #: Offset ``x0`` of the Heaviside screen when :func:`design_for_q_tilde` is given none:
 #: positive, the paper's case (Appendix C); only its sign changes the verdict.
@@ -116,457 +110,6 @@ SCREEN_X0 = 1.0
 DEFAULT_FREE_MAX = 0.9
 #: Relative accuracy to which the returned chain reproduces the targets.
 TARGET_RTOL = 1e-10
-
-# The disk cache of designs is keyed by the code that computes them (and the numerics below it).
-_DESIGN_FINGERPRINT = _disk_cache.source_fingerprint(
-    __file__, _design_kernel.__file__, _chain_module.__file__, _modal.__file__,
-    _validation.__file__,
-    *(module.__file__ for module in (resonant, _resonant_kernel, slowflow, _phase_average,
-                                     _bessel_average, axial, _forcing_module)),
-    np.__version__, scipy.__version__)
-
-# Interior margin (in log units) kept from inequality boundaries during the polish,
-# so that the final Newton correction and rounding cannot push a design across one.
-_LOG_MARGIN = 1e-5
-
-
-class DesignError(ValueError):
-    """No admissible chain realises the requested ``q`` / ``q~`` targets."""
-
-
-# ----------------------------------------------------------------------------
-# modal data and its derivatives with respect to log parameters
-# ----------------------------------------------------------------------------
-#: Eigenvalues, tip entries and the Jacobian of their logs with respect to
-#: ``[log m, log k]`` (compiled: the search evaluates it thousands of times per design).
-_modal_log_derivatives = _design_kernel.modal_log_derivatives
-
-
-# ----------------------------------------------------------------------------
-# the generic constrained design problem
-# ----------------------------------------------------------------------------
-@dataclass
-class _Problem:
-    """Targets and constraints in the free log parameters ``u``.
-
-    ``log_params = transform @ u`` gives ``[log m; log k]`` of a chain with unit
-    scales; ``outputs = out_matrix @ [log lam; log tip] + out_offset`` are the log
-    ``q`` (or log ``q~``) values; entries ``eq_idx`` must equal ``log_target`` and
-    entries ``cap_idx`` must stay below ``log_cap``.  ``ratio_idx`` are the entries
-    of ``u`` that are log mass/stiffness ratios (bounded, and penalised as skew).
-    ``damping_row @ log lam + damping_offset`` is ``log omega_n`` of the final chain,
-    kept below ``log_omega_max`` (infinite when the masses are scaled afterwards to
-    make every mode lightly damped).
-    """
-
-    n: int
-    transform: np.ndarray
-    out_matrix: np.ndarray
-    out_offset: np.ndarray
-    eq_idx: np.ndarray
-    log_target: np.ndarray
-    cap_idx: np.ndarray
-    log_cap: float
-    ratio_idx: np.ndarray
-    log_ratio_bound: float
-    resonance_tol: float
-    damping_row: np.ndarray
-    damping_offset: float
-    log_omega_max: float
-    #: which frequency ratios count as resonant: odd integers (sign forcing, a square
-    #: wave) or every integer (Heaviside forcing, whose offset makes the force asymmetric)
-    harmonics: str = "odd"
-
-    def __post_init__(self):
-        self._cache_key = None
-        self._ratios = None
-        self._pairs = np.array([(i, j) for i in range(self.n) for j in range(i + 1, self.n)],
-                               dtype=int).reshape(-1, 2)
-
-    @property
-    def dim(self) -> int:
-        return self.transform.shape[1]
-
-    def evaluate(self, u: np.ndarray):
-        """``(log lam, outputs, d log lam/du, d outputs/du)``, cached for the last ``u``."""
-        key = u.tobytes()
-        if key != self._cache_key:
-            lam, tip, D = _modal_log_derivatives(self.transform @ u)
-            state = np.concatenate([np.log(lam), np.log(tip)])
-            dstate = D @ self.transform
-            outputs = self.out_matrix @ state + self.out_offset
-            self._cached = (state[: self.n], outputs, dstate[: self.n], self.out_matrix @ dstate)
-            self._cache_key = key
-            self._ratios = None
-        return self._cached
-
-    # -- residuals ------------------------------------------------------------
-    def target_residual(self, u):
-        _, y, _, dy = self.evaluate(u)
-        return y[self.eq_idx] - self.log_target, dy[self.eq_idx]
-
-    def search_residual(self, u):
-        """Target residual plus a hinge that pushes capped outputs below their cap."""
-        r, J = self.target_residual(u)
-        if self.cap_idx.size:
-            _, y, _, dy = self.evaluate(u)
-            excess = y[self.cap_idx] - (self.log_cap - 0.05)
-            active = excess > 0
-            r = np.concatenate([r, np.where(active, excess, 0.0)])
-            J = np.vstack([J, dy[self.cap_idx] * active[:, None]])
-        return r, J
-
-    # -- admissibility bands for the frequency ratios -----------------------------
-    def resonance_bands(self, u) -> np.ndarray:
-        """Resonance-free band ``[lo, hi]`` (log ratio) holding, or nearest to, each pair."""
-        loglam = self.evaluate(u)[0]
-        tol = self.resonance_tol
-        bands = np.empty((len(self._pairs), 2))
-        for row, (i, j) in enumerate(self._pairs):
-            ratio = math.exp(0.5 * (loglam[j] - loglam[i]))
-            # Resonant integer just below: the nearest resonance-free band is the one
-            # above it, even when the ratio sits inside the exclusion zone of either end.
-            step = 2 if self.harmonics == "odd" else 1
-            below = step * math.floor((ratio - 1) / step) + 1
-            bands[row] = (math.log(below * (1 + tol)), math.log((below + step) * (1 - tol)))
-        return bands
-
-    def log_ratios(self, u):
-        """Log frequency ratios of every mode pair and their derivatives, cached with
-        :meth:`evaluate` (the polish asks for both several times per point)."""
-        self.evaluate(u)
-        if self._ratios is None:
-            loglam, _, dloglam, _ = self._cached
-            i, j = self._pairs.T
-            self._ratios = 0.5 * (loglam[j] - loglam[i]), 0.5 * (dloglam[j] - dloglam[i])
-        return self._ratios
-
-    def margin_admits_some_chain(self) -> bool:
-        """False when no ``n``-mode chain at all passes the resonance margin (then the
-        search and polish of this margin can be skipped: they would find nothing)."""
-        return _margin_witness(self.n, self.resonance_tol, self.harmonics) is not None
-
-
-def _allowed_ratio_intervals(tol: float, harmonics: str, max_intervals: int = 8):
-    """Closed intervals of log frequency ratio that keep the margin ``tol`` from the nearest
-    resonant integer, the rule of :meth:`Chain.frequency_ratio_resonances`; None when there
-    are more than ``max_intervals`` (or they never end)."""
-    step = 2 if harmonics == "odd" else 1
-    out = []
-    for k in range(1, 10 ** 6, step):
-        # ratios whose nearest resonant integer is k, and the part of them far enough from it
-        lo, hi = (1.0 if k == 1 else k - step / 2), k + step / 2
-        if tol * k >= step / 2:     # the exclusion zone covers the whole range, and all after
-            break
-        for a, b in ((lo, k * (1 - tol)), (k * (1 + tol), hi)):
-            if a < b and b > 1.0:
-                a, b = math.log(max(a, 1.0)), math.log(b)
-                if out and out[-1][1] >= a:     # touching the previous one: merge
-                    a = out.pop()[0]
-                out.append((a, b))
-        if len(out) > max_intervals:
-            return None
-    return out
-
-
-@functools.lru_cache(maxsize=64)
-def _margin_witness(n: int, tol: float, harmonics: str, max_modes: int = 6):
-    """Log frequencies ``x`` (``x_1 = 0``) of a chain of ``n`` modes whose every ratio keeps
-    the margin, in the closure of the admissible set; None when there is none; NaNs when
-    this is not decided (see below).
-
-    Each pair ``(i, j)`` must have ``x_j - x_i`` in one of a few intervals; for each choice
-    of intervals these are difference constraints, feasible exactly when the constraint
-    graph has no negative cycle (Floyd-Warshall).  With many intervals (small margins)
-    or ``n > max_modes`` the search would be long and the answer is "not decided": the
-    design then tries the margin, so the check only ever skips margins certain to fail.
-    """
-    if n < 2 or tol <= 0:
-        return np.zeros(max(n, 1))
-    intervals = _allowed_ratio_intervals(tol, harmonics)
-    if intervals is None or n > max_modes:
-        return np.full(n, np.nan)
-    if not intervals:
-        return None
-    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-
-    def feasible(dist):
-        d = dist.copy()
-        for m in range(n):
-            d = np.minimum(d, d[:, m:m + 1] + d[m:m + 1, :])
-        return None if np.any(np.diag(d) < -1e-12) else d
-
-    def search(depth, dist):
-        if depth == len(pairs):
-            return -dist[:, 0] + dist[0, 0]   # x_j = -shortest path j -> 0, with x_1 = 0
-        i, j = pairs[depth]
-        for lo, hi in intervals:
-            d = dist.copy()
-            d[i, j] = min(d[i, j], hi)        # x_j - x_i <= hi
-            d[j, i] = min(d[j, i], -lo)       # x_i - x_j <= -lo
-            d = feasible(d)
-            if d is not None:
-                found = search(depth + 1, d)
-                if found is not None:
-                    return found
-        return None
-
-    dist = np.full((n, n), np.inf)
-    np.fill_diagonal(dist, 0.0)
-    return search(0, dist)
-
-
-def _newton_refine(problem: _Problem, u: np.ndarray, max_iter: int = 20) -> np.ndarray:
-    """Minimum-norm Gauss-Newton on the targets alone: ``u <- u - pinv(J) r``."""
-    for _ in range(max_iter):
-        r, J = problem.target_residual(u)
-        if np.max(np.abs(r), initial=0.0) < 1e-14:
-            break
-        u = u - np.linalg.lstsq(J, r, rcond=None)[0]
-    return u
-
-
-def _search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
-    """Bounded least squares from ``u0``; a point of the solution manifold or None."""
-    lo = np.full(problem.dim, -np.inf)
-    hi = np.full(problem.dim, np.inf)
-    lo[problem.ratio_idx] = -problem.log_ratio_bound
-    hi[problem.ratio_idx] = problem.log_ratio_bound
-    u0 = np.clip(u0, lo + 1e-9, hi - 1e-9)
-    try:
-        with warnings.catch_warnings():
-            # A wild trial step (the overall stiffness of q~ designs is unbounded) may
-            # overflow; such a start simply fails.
-            warnings.simplefilter("ignore", RuntimeWarning)
-            res = scipy.optimize.least_squares(
-                lambda u: problem.search_residual(u)[0], u0,
-                jac=lambda u: problem.search_residual(u)[1], bounds=(lo, hi), method="trf",
-                xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=100)
-    except (ValueError, np.linalg.LinAlgError):
-        return None
-    if not np.all(np.isfinite(res.x)) or np.max(np.abs(res.fun), initial=0.0) > 1e-6:
-        return None
-    return res.x
-
-
-def _polish(problem: _Problem, u: np.ndarray) -> np.ndarray:
-    """Least skewed point of the manifold near ``u`` (SLSQP), staying resonance-free."""
-    ridx = problem.ratio_idx
-    bands = problem.resonance_bands(u)
-    margin = _LOG_MARGIN
-    cons = [{"type": "eq",
-             "fun": lambda v: problem.target_residual(v)[0],
-             "jac": lambda v: problem.target_residual(v)[1]}]
-    if len(bands):
-        cons.append({"type": "ineq",
-                     "fun": lambda v: np.concatenate([problem.log_ratios(v)[0] - bands[:, 0],
-                                                      bands[:, 1] - problem.log_ratios(v)[0]])
-                     - margin,
-                     "jac": lambda v: np.vstack([problem.log_ratios(v)[1],
-                                                 -problem.log_ratios(v)[1]])})
-    if np.isfinite(problem.log_omega_max):
-        cons.append({"type": "ineq",
-                     "fun": lambda v: np.atleast_1d(problem.log_omega_max - margin
-                                                    - problem.damping_row @ problem.evaluate(v)[0]
-                                                    - problem.damping_offset),
-                     "jac": lambda v: -(problem.damping_row @ problem.evaluate(v)[2])[None, :]})
-    if problem.cap_idx.size:
-        cons.append({"type": "ineq",
-                     "fun": lambda v: (problem.log_cap - margin
-                                       - problem.evaluate(v)[1][problem.cap_idx]),
-                     "jac": lambda v: -problem.evaluate(v)[3][problem.cap_idx]})
-    bounds = [(-np.inf, np.inf)] * problem.dim
-    for i in ridx:
-        bounds[i] = (-problem.log_ratio_bound + margin, problem.log_ratio_bound - margin)
-
-    def skew(v):
-        return 0.5 * float(v[ridx] @ v[ridx])
-
-    def skew_grad(v):
-        g = np.zeros_like(v)
-        g[ridx] = v[ridx]
-        return g
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")   # SLSQP may probe extreme points; we check the result
-        try:
-            res = scipy.optimize.minimize(skew, u, jac=skew_grad, method="SLSQP",
-                                          constraints=cons, bounds=bounds,
-                                          options={"maxiter": 100, "ftol": 1e-10})
-        except (ValueError, np.linalg.LinAlgError):  # a probe left the finite parameter range
-            return u
-    return res.x if np.all(np.isfinite(res.x)) else u
-
-
-@dataclass
-class _Candidate:
-    skew: float
-    chain: Chain | None
-    reason: str | None
-
-
-def _finish(problem: _Problem, u: np.ndarray, build, check_outputs) -> _Candidate:
-    """Refine ``u``, build the chain and check every admissibility rule on it."""
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            u = _newton_refine(problem, u)
-    except (ValueError, np.linalg.LinAlgError):
-        u = np.full_like(u, np.nan)
-    ratios = u[problem.ratio_idx]
-    skew = float(np.linalg.norm(ratios))
-    if not np.all(np.isfinite(u)):
-        return _Candidate(np.inf, None, "search diverged")
-    if np.max(np.abs(ratios), initial=0.0) > problem.log_ratio_bound + 1e-9:
-        return _Candidate(skew, None, "mass/stiffness ratios out of bounds")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", AveragingValidityWarning)
-            chain = build(u)
-    except AveragingValidityWarning:
-        return _Candidate(skew, None, "a mode is not lightly damped")
-    except ValueError:
-        return _Candidate(skew, None, "repeated natural frequencies")
-    if chain.frequency_ratio_resonances(problem.resonance_tol, harmonics=problem.harmonics):
-        return _Candidate(skew, None, "internal resonance")
-    reason = check_outputs(chain)
-    return _Candidate(skew, chain if reason is None else None, reason)
-
-
-def _starts(problem: _Problem, n_starts: int, seed: int):
-    """Deterministic start points: the uniform chain, then random log ratios of growing spread."""
-    rng = np.random.default_rng(seed)
-    yield np.zeros(problem.dim)
-    spreads = (0.15, 0.3, 0.5)
-    for s in range(n_starts - 1):
-        u = np.zeros(problem.dim)
-        u[problem.ratio_idx] = rng.uniform(-1, 1, problem.ratio_idx.size) \
-            * spreads[s % len(spreads)] * problem.log_ratio_bound
-        yield u
-
-
-#: Points found by :func:`_search`, by the search problem and the start.  The search
-#: ignores the resonance margin, and the default design retries the same starts under
-#: each margin of ``PREFERRED_RESONANCE_MARGINS`` in turn: remembering them makes those
-#: retries cost only the polish, with bitwise the same result.
-_SEARCH_MEMO: collections.OrderedDict = collections.OrderedDict()
-_SEARCH_MEMO_SIZE = 1024
-
-
-def _search_signature(problem: _Problem) -> tuple:
-    """Everything :func:`_search` reads from ``problem`` (not the margin or harmonics)."""
-    arrays = (problem.transform, problem.out_matrix, problem.out_offset, problem.eq_idx,
-              problem.log_target, problem.cap_idx, problem.ratio_idx)
-    return (problem.n, problem.dim, problem.log_cap, problem.log_ratio_bound,
-            *((a.dtype.str, a.shape, a.tobytes()) for a in arrays))
-
-
-def _remembered(memo: collections.OrderedDict, size: int, key, compute):
-    """``compute()``, remembered in ``memo`` under ``key``, keeping the last ``size``."""
-    if key in memo:
-        memo.move_to_end(key)
-        return memo[key]
-    value = memo[key] = compute()
-    if len(memo) > size:
-        memo.popitem(last=False)
-    return value
-
-
-def _search_once(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
-    found = _search(problem, u0)
-    if found is not None:
-        found.setflags(write=False)   # shared by every later call with the same start
-    return found
-
-
-def _remembered_search(problem: _Problem, u0: np.ndarray) -> np.ndarray | None:
-    return _remembered(_SEARCH_MEMO, _SEARCH_MEMO_SIZE,
-                       (_search_signature(problem), u0.tobytes()),
-                       lambda: _search_once(problem, u0))
-
-
-#: Verdicts of the locking-width screen by chain and forcing: the default design meets
-#: the same candidate again under several margins of ``PREFERRED_RESONANCE_MARGINS``.
-_SCREEN_MEMO: collections.OrderedDict = collections.OrderedDict()
-_SCREEN_MEMO_SIZE = 512
-
-
-def _marked(chain: Chain, kind: str, targets, eps=None) -> Chain:
-    """A copy of a candidate that reports its design targets, as the returned chain will
-    (so that a target on a threshold of the paper is judged on it, not by rounding)."""
-    return Chain(chain.masses, chain.stiffnesses, chain.beta)._designed_for(kind, targets, eps)
-
-
-def _screened(chain: Chain, forcing):
-    """:func:`saf_core.resonant.locking_screen` of ``chain`` under ``forcing``, remembered."""
-    def compute():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return resonant.locking_screen(chain, forcing)
-
-    key = (chain.masses.tobytes(), chain.stiffnesses.tobytes(), chain.beta, repr(forcing))
-    return _remembered(_SCREEN_MEMO, _SCREEN_MEMO_SIZE, key, compute)
-
-
-def _solve(problem: _Problem, build, check_outputs, *, n_starts, seed, prepare=None,
-           screen=None):
-    """Multi-start search + polish; the least skewed admissible chain, or the failure reasons.
-
-    ``screen(chain)`` (optional) returns a :class:`~saf_core.resonant.LockingScreen`.  It is
-    the costly rule, so it is applied last and lazily: to the candidates that pass every
-    other rule, least skewed first, until one is clear.  When the least skewed candidate is
-    clear the result is the one found without the screen.
-    """
-    if not problem.margin_admits_some_chain():
-        return None, [_Candidate(np.inf, None, f"no {problem.n}-mode chain has every "
-                                 "frequency ratio that far from the integers")]
-    candidates: list[_Candidate] = []
-    fallbacks: dict[int, np.ndarray] = {}   # candidate index -> unpolished point of its start
-    seen: list[np.ndarray] = []
-    for u0 in _starts(problem, n_starts, seed):
-        if prepare is not None:
-            u0 = prepare(u0)
-        found = _remembered_search(problem, u0)
-        if found is None:
-            candidates.append(_Candidate(np.inf, None, "no start reached the targets in bounds"))
-            continue
-        u = _polish(problem, found)
-        if any(np.max(np.abs(u - v)) < 1e-6 for v in seen):
-            continue
-        seen.append(u)
-        candidate = _finish(problem, u, build, check_outputs)
-        if candidate.chain is None:
-            # SLSQP can stop at an infeasible point; the unpolished one may still do.
-            candidate = _finish(problem, found, build, check_outputs)
-        elif screen is not None:
-            fallbacks[len(candidates)] = found
-        candidates.append(candidate)
-    queue = [(c.skew, k, c) for k, c in enumerate(candidates) if c.chain is not None]
-    heapq.heapify(queue)
-    while queue:
-        _, k, candidate = heapq.heappop(queue)
-        if screen is None:
-            return candidate.chain, candidates
-        verdict = screen(candidate.chain)
-        if verdict.clear:
-            return candidate.chain, candidates
-        candidate.chain = None
-        candidate.reason = f"inside a locking width ({verdict.summary()})"
-        if k in fallbacks:
-            # the polish may have pushed a ratio into a width the unpolished point is clear of
-            fallback = _finish(problem, fallbacks.pop(k), build, check_outputs)
-            if fallback.chain is not None:
-                candidates.append(fallback)
-                heapq.heappush(queue, (fallback.skew, len(candidates) - 1, fallback))
-    return None, candidates
-
-
-def _failure_summary(candidates: list[_Candidate]) -> str:
-    reasons: dict[str, int] = {}
-    for c in candidates:
-        reasons[c.reason] = reasons.get(c.reason, 0) + 1
-    return ", ".join(f"{why} ({count}x)" for why, count in reasons.items())
-
 
 # ----------------------------------------------------------------------------
 # argument checks
@@ -644,76 +187,8 @@ def _no_admissible_chain(argument, targets, n, ratio_bound, tol, harmonics, scre
         f"`{argument}` = {_format(targets)} is not reachable: no {n}-mass chain was found with "
         f"every m_i/m_1 and k_i/k_1 in [{1 / ratio_bound:g}, {ratio_bound:g}], frequency "
         f"ratios at least {tol:g} (relative) from {integers}{locking} and damping ratios "
-        f"beta*omega_i/2 <= {LIGHT_DAMPING_LIMIT}{extra}; attempts: {_failure_summary(candidates)}"
+        f"beta*omega_i/2 <= {LIGHT_DAMPING_LIMIT}{extra}; attempts: {failure_summary(candidates)}"
     )
-
-
-def _memoized(design):
-    """Cache designs by their (hashable) arguments; each call still returns a new Chain.
-
-    A design costs 0.2-1 s of CPU (2-4 masses, measured 2026-12-17) and notebooks and
-    sweep workers ask for the same parameter points again and again.  Two layers hold only the numbers (so callers cannot alias
-    each other's chains), failures included: an in-process LRU and a disk cache
-    (``saf_core._disk_cache``) keyed by the arguments and this module's source.
-    """
-    disk = _disk_cache.DiskCache(f"designs/{design.__name__}", _DESIGN_FINGERPRINT)
-
-    @functools.lru_cache(maxsize=256)
-    def cached(targets, options):
-        key = [list(targets), [list(item) for item in options]]
-        stored = disk.get(key)
-        if not (isinstance(stored, dict) and ("error" in stored or "masses" in stored)):
-            try:
-                # a design's warnings (a chain left inside a locking width) are part of its
-                # result: kept with it and issued again on every call
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always", AveragingValidityWarning)
-                    chain = design(list(targets), **dict(options))
-                stored = {"masses": chain.masses.tolist(),
-                          "stiffnesses": chain.stiffnesses.tolist(), "beta": chain.beta,
-                          "warnings": list(dict.fromkeys(
-                              str(w.message) for w in caught
-                              if issubclass(w.category, AveragingValidityWarning)))}
-                for w in caught:
-                    if not issubclass(w.category, AveragingValidityWarning):
-                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-            except DesignError as exc:
-                stored = {"error": str(exc)}
-            disk.put(key, stored)
-        if "error" in stored:
-            return stored["error"]
-        return (np.array(stored["masses"]), np.array(stored["stiffnesses"]),
-                float(stored["beta"]), tuple(stored.get("warnings", ())))
-
-    target_name = next(iter(inspect.signature(design).parameters))
-
-    @functools.wraps(design)
-    def wrapper(*args, **options):
-        if len(args) == 1 and target_name not in options:
-            targets = args[0]
-        elif not args and target_name in options:
-            targets = options.pop(target_name)
-        else:
-            return design(*args, **options)  # let Python report the bad call
-        options.setdefault("screen", DEFAULT_SCREEN)   # the default and its name: one entry
-        try:
-            values = np.asarray(targets, dtype=object)
-            if values.ndim != 1:
-                raise ValueError
-            key = (tuple(None if t is None else float(t) for t in values), tuple(sorted(options.items())))
-            hash(key)
-        except (TypeError, ValueError):
-            return design(targets, **options)  # let the design report the bad argument
-        found = cached(*key)
-        if isinstance(found, str):
-            raise DesignError(found)
-        masses, stiffnesses, beta, issued = found
-        for message in issued:
-            warnings.warn(message, AveragingValidityWarning, stacklevel=2)
-        kind = "q" if "eps" not in options else "q_tilde"
-        return Chain(masses, stiffnesses, beta)._designed_for(kind, key[0], options.get("eps"))
-
-    return wrapper
 
 
 def _widest_margin(design, targets, options, allowed=("all", "odd")):
@@ -745,31 +220,24 @@ def _widest_margin(design, targets, options, allowed=("all", "odd")):
     raise errors[0]   # the last margin of the first pass: its reasons include the screen's
 
 
-#: Values of the ``screen`` argument of the design functions.
-SCREEN_MODES = ("prefer", "require", "off")
-#: ``screen`` of a design that gives none.
-DEFAULT_SCREEN = "prefer"
-_LOCKED_REASON = "inside a locking width"
-
-
-def _solve_screened(problem: _Problem, build, check_outputs, mode, locking, **kwargs):
-    """:func:`_solve` under the screen ``mode`` (see :func:`design_for_q`)."""
+def _solve_screened(problem: Problem, build, check_outputs, mode, locking, **kwargs):
+    """:func:`solve` under the screen ``mode`` (see :func:`design_for_q`)."""
     if mode == "off":
-        return _solve(problem, build, check_outputs, **kwargs)
-    chain, candidates = _solve(problem, build, check_outputs, screen=locking, **kwargs)
+        return solve(problem, build, check_outputs, **kwargs)
+    chain, candidates = solve(problem, build, check_outputs, screen=locking, **kwargs)
     if chain is None and mode == "prefer" and any(
-            (c.reason or "").startswith(_LOCKED_REASON) for c in candidates):
-        chain, _ = _solve(problem, build, check_outputs, **kwargs)
+            (c.reason or "").startswith(LOCKED_REASON) for c in candidates):
+        chain, _ = solve(problem, build, check_outputs, **kwargs)
         warnings.warn(
             "no candidate chain is clear of locking: returning the least skewed one, with "
             f"mode pairs inside their locking width ({locking(chain).summary()}); the paper's "
             "independent-phase stability letters may not hold for it (see "
-            "saf_core.resonant.locking_screen; `screen`='require' refuses such a chain)",
+            "saf_core.resonance.screen.locking_screen; `screen`='require' refuses such a chain)",
             AveragingValidityWarning, stacklevel=2)
     return chain, candidates
 
 
-@_memoized
+@memoized
 def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
                  ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="odd",
                  screen=DEFAULT_SCREEN, n_starts=12, seed=0) -> Chain:
@@ -810,7 +278,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         only or from every integer ratio.
     screen : {"prefer", "require", "off"}, optional
         The locking-width screen under sign forcing
-        (:func:`saf_core.resonant.locking_screen`, at any ``eps``: the verdict does not
+        (:func:`saf_core.resonance.screen.locking_screen`, at any ``eps``: the verdict does not
         depend on it).  ``"prefer"`` (default): admit only chains with no mode pair
         inside its locking width, but when no clear chain is found at any margin,
         return the chain ``"off"`` would and warn (``AveragingValidityWarning``, naming
@@ -860,7 +328,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     stability that eq. 7 gives it).  By default that chain is refused and the design
     moves to the next margin:
 
-    >>> from saf_core.resonant import locking_screen
+    >>> from saf_core.resonance.screen import locking_screen
     >>> old = saf.design_for_q([0.694, 1.328, 1.708], beta=0.02, screen="off")
     >>> round(float(old.omega[3] / old.omega[2]), 3), locking_screen(old, saf.SignForcing(1.0)).summary()
     (1.05, 'modes 3-4 at 1:1 (2.73 decay rates, letters SS -> US)')
@@ -918,7 +386,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         damping_offset = 0.5 * math.log(stiffness_scale / mass_scale)
     else:
         damping_offset, log_omega_max = 0.0, math.inf
-    problem = _Problem(
+    problem = Problem(
         n=n, transform=transform, out_matrix=out, out_offset=np.zeros(n - 1),
         eq_idx=np.arange(n - 1), log_target=np.log(targets),
         cap_idx=np.zeros(0, int), log_cap=0.0,
@@ -950,7 +418,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     forcing = SignForcing(SCREEN_SIGN_EPS)
 
     def locking(chain):
-        return _screened(_marked(chain, "q", targets), forcing)
+        return screened(marked(chain, "q", targets), forcing)
 
     chain, candidates = _solve_screened(problem, build, check, screen, locking,
                                         n_starts=n_starts, seed=seed)
@@ -965,7 +433,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
     return chain
 
 
-@_memoized
+@memoized
 def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_FREE_MAX,
                        ratio_bound=DEFAULT_RATIO_BOUND, resonance_tol=None, harmonics="all",
                        screen=DEFAULT_SCREEN, x0=None, n_starts=12, seed=0) -> Chain:
@@ -984,7 +452,7 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
         ``None`` (or NaN) is left free, subject only to ``q~_i <= free_max`` -- the way
         to ask for "``q~_1, q~_3 < 1``" as in Fig. 8.
     eps : float
-        Heaviside forcing strength of :class:`~saf_core.forcing.HeavisideForcing`.
+        Heaviside forcing strength of :class:`~saf_core.model.forcing.HeavisideForcing`.
     beta : float
         Damping coefficient of the returned chain (``C = beta*K``).
     mass_scale : float, optional
@@ -1064,7 +532,7 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     out = np.hstack([-np.eye(n), 2 * np.eye(n)])
     damping_row = np.zeros(n)
     damping_row[-1] = 0.5
-    problem = _Problem(
+    problem = Problem(
         n=n, transform=transform, out_matrix=out, out_offset=np.full(n, math.log(eps / beta)),
         eq_idx=np.flatnonzero(given), log_target=np.log(targets[given]),
         cap_idx=np.flatnonzero(~given), log_cap=math.log(free_max),
@@ -1103,7 +571,7 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
     forcing = HeavisideForcing(eps, SCREEN_X0 if x0 is None else x0)
 
     def locking(chain):
-        return _screened(_marked(chain, "q_tilde", targets, eps), forcing)
+        return screened(marked(chain, "q_tilde", targets, eps), forcing)
 
     chain, candidates = _solve_screened(problem, build, check, screen, locking,
                                         n_starts=n_starts, seed=seed, prepare=prepare)

@@ -12,8 +12,8 @@ from functools import cached_property
 
 import numpy as np
 
-from ._modal import modal_decomposition, stiffness_matrix
-from ._validation import as_positive_scalar, as_positive_vector
+from .modal import modal_decomposition, stiffness_matrix
+from .._util.validation import as_positive_scalar, as_positive_vector
 
 #: Relative gap below which two natural frequencies count as repeated: the
 #: single-frequency averaging of eq. (2) does not hold there.

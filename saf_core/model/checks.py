@@ -1,11 +1,11 @@
 """Type checks of the model objects shared by every entry point.
 
-They sit above :mod:`saf_core.chain` and :mod:`saf_core.forcing` (which they import),
-so :mod:`saf_core._validation` stays a leaf module of plain argument checks.
+They sit above :mod:`saf_core.model.chain` and :mod:`saf_core.model.forcing` (which they import),
+so :mod:`saf_core._util.validation` stays a leaf module of plain argument checks.
 """
 from __future__ import annotations
 
-from ._validation import ArgumentTypeError
+from .._util.validation import ArgumentTypeError
 from .chain import Chain
 from .forcing import HeavisideForcing, SignForcing
 

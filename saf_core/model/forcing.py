@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_finite_scalar, as_positive_scalar
+from .._util.validation import as_finite_scalar, as_positive_scalar
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Modal data of the fixed-free chain from bare arrays, below both :mod:`saf_core.chain`
+"""Modal data of the fixed-free chain from bare arrays, below both :mod:`saf_core.model.chain`
 and :mod:`saf_core.design` (whose search needs it without building a chain).
 
 The mode-sign convention is written here once: modes are mass-normalised with a

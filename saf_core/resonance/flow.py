@@ -31,7 +31,7 @@ Heaviside forcing ``f = -eps H sum_m b_m sin theta_m`` with
 
 and ``dpsi/dt = (r omega_j - p omega_i) + r dphi_j/dt - p dphi_i/dt``.  The averages
 ``< >`` run over the phases that stay fast: every mode outside the pair independently
-(as in :class:`saf_core.slowflow.SlowFlow`), and the pair along the closed curve
+(as in :class:`saf_core.averaging.slowflow.SlowFlow`), and the pair along the closed curve
 ``r theta_j - p theta_i = psi`` of the torus, parametrised as ``theta_i = r u``,
 ``theta_j = p u + psi/r`` with ``u`` uniform on ``[0, 2 pi)``.  (With independent phases
 the Heaviside cross terms ``m != k`` vanish and ``C_k = 0``: eqs. 2 and 12 return.)
@@ -41,7 +41,7 @@ function is one sinusoid of the fast phase: ``b_i sin theta_i + b_j sin theta_j 
 R sin(theta_i + chi)`` with ``R e^{i chi} = b_i + b_j e^{i psi}`` (sign forcing; for
 Heaviside the same with ``Phi_n A`` in place of ``b`` and cosines).  The pair then acts
 like one mode of amplitude ``R`` whose average ``g = <S sin u>`` (``u = theta_i + chi``)
-is the independent-phase average of :mod:`saf_core.slowflow`, while ``<S cos u> = 0``,
+is the independent-phase average of :mod:`saf_core.averaging.slowflow`, while ``<S cos u> = 0``,
 so that::
 
     G_i = cos(chi) g,   C_i = sin(chi) g,   G_j = cos(psi - chi) g,   C_j = sin(chi - psi) g.
@@ -77,20 +77,20 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import integrate, optimize
 
-from . import _phase_average as pa
-from ._resonant_kernel import curve_fourier, pair_alone, pair_curve, pair_from_sums
-from ._validation import as_amplitudes, as_finite_scalar
-from ._model_checks import check_chain_forcing
-from .chain import AveragingValidityWarning, Chain
-from .axial import axial_amplitudes, axial_eigenvalues, code_from_eigenvalues
-from .forcing import HeavisideForcing
-from .simulate import modal_amplitudes, simulate
-from .slowflow import SlowFlowTrajectory, sign_average, sign_average_two_modes
+from ..averaging import phase_average as pa
+from .kernel import curve_fourier, pair_alone, pair_curve, pair_from_sums
+from .locked import LockedState, ResonantTrajectory, ResultList
+from .pair_averages import heaviside_alone, heaviside_pair_averages, laurent_eval, sign_pair_averages
+from .._util.validation import as_amplitudes, as_finite_scalar
+from ..model.checks import check_chain_forcing
+from ..model.chain import Chain
+from ..averaging.axial import axial_amplitudes
+from ..model.forcing import HeavisideForcing
+from ..averaging.slowflow import sign_average, sign_average_two_modes
 
 METHODS = ("auto", "one_to_one", "general")
 #: Cap on right-hand-side evaluations per start of the locked-state search (a start
@@ -104,13 +104,6 @@ OTHER_MODE_NODES = 48
 ROOT_CIRCLE_TOL = 1e-6
 #: ``(a, b)`` of the averages ``<H e^{i(a theta_i + b theta_j)}>`` the Heaviside pair needs.
 _HEAVISIDE_COMBOS = ((0, 0), (2, 0), (0, 2), (1, 1), (1, -1))
-#: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
-#: examined, and locking widths are searched below it.  Widths measured with
-#: :func:`near_resonances` on the 2-DOF family of :func:`two_dof_chain` (beta = eps =
-#: 0.02): sign 1:1 -- 0 for q <= 1.5, 5.0 at q = 1.9, 8.6 at q = 1.97 (the width grows
-#: without bound as q -> 2, where the paper's own margin vanishes); sign 2:1 -- 0.46 at
-#: q = 1.9; sign 3:1 -- 0 for q in 0.52..1.9.
-LOCKING_SCAN = 20.0
 
 
 def _check_ratio(ratio):
@@ -132,95 +125,6 @@ def _check_modes(modes, n):
     if i == j or not (1 <= i <= n and 1 <= j <= n):
         raise ValueError(f"`modes` must be two distinct modes in 1..{n}, got {modes!r}")
     return i - 1, j - 1
-
-
-class ResultList(tuple):
-    """A tuple of result records (frozen dataclasses with ``as_row``) with :meth:`to_frame`."""
-
-    def to_frame(self):
-        import pandas as pd
-
-        return pd.DataFrame([item.as_row() for item in self])
-
-
-@dataclass(frozen=True, eq=False)
-class LockedState:
-    """A phase-locked critical point of :class:`ResonantSlowFlow`.
-
-    Attributes
-    ----------
-    amplitudes : ndarray (n,)
-        Modal amplitudes; only the pair's are non-zero.
-    psi : float
-        Locked phase combination ``r theta_j - p theta_i`` in ``[0, 2 pi)``.
-    eigenvalues : ndarray (n + 1,)
-        Of the Jacobian in ``(A_1..A_n, psi)``, sorted by real part.
-    stable : bool
-    kind : str
-        ``"node"`` (stable), ``"saddle"`` or ``"source"``.
-    dominant, partner : int
-        1-based modes: ``dominant`` has the larger modal amplitude.
-    partner_share : float
-        ``A_partner / A_dominant``.
-    modes, ratio : tuple
-        The pair ``(i, j)`` (1-based) and ``(p, r)``.
-    """
-
-    amplitudes: np.ndarray
-    psi: float
-    eigenvalues: np.ndarray
-    stable: bool
-    kind: str
-    dominant: int
-    partner: int
-    partner_share: float
-    modes: tuple
-    ratio: tuple
-
-    @property
-    def label(self) -> str:
-        """``"1<2"``: the locked cycle of mode 1 carrying mode 2 along."""
-        return f"{self.dominant}<{self.partner}"
-
-    def initial_state(self, chain: Chain):
-        """Physical ``(x, v)`` on this locked state: ``theta_i = 0``, ``theta_j = psi/r``."""
-        i, j = (m - 1 for m in self.modes)
-        theta = np.zeros(chain.n)
-        theta[j] = self.psi / self.ratio[1]
-        A = self.amplitudes
-        return chain.from_modal(A * np.cos(theta), -chain.omega * A * np.sin(theta))
-
-    def as_row(self) -> dict:
-        row = {"label": self.label, "dominant": self.dominant, "partner": self.partner,
-               "partner_share": self.partner_share, "psi": self.psi, "kind": self.kind,
-               "stable": self.stable}
-        row.update({f"A{k + 1}": a for k, a in enumerate(self.amplitudes)})
-        row["max_re_lambda"] = float(np.max(np.real(self.eigenvalues)))
-        return row
-
-
-@dataclass
-class ResonantTrajectory(SlowFlowTrajectory):
-    """Result of :meth:`ResonantSlowFlow.integrate`: ``t``, amplitudes ``A`` (n, len(t)), ``psi``."""
-
-    psi: np.ndarray
-
-    def to_frame(self):
-        df = super().to_frame()
-        df["psi"] = self.psi
-        return df
-
-
-# ---------------------------------------------------------------------------------
-# exact averages along the resonant curve (general p:r)
-# ---------------------------------------------------------------------------------
-
-def _laurent_eval(coef, u):
-    """Real trigonometric polynomial ``sum_k coef[k+K] e^{iku}`` and its derivative at ``u``."""
-    K = (coef.size - 1) // 2
-    k = np.arange(-K, K + 1)
-    e = np.exp(1j * np.multiply.outer(u, k))
-    return np.real(e @ coef), np.real(e @ (1j * k * coef))
 
 
 class ResonantSlowFlow:
@@ -245,7 +149,7 @@ class ResonantSlowFlow:
     Notes
     -----
     The state is ``(A_1..A_n, psi)``; the other modes' phases are averaged as in
-    :class:`saf_core.slowflow.SlowFlow` (eqs. 2, 12).  The phase equation is singular when
+    :class:`saf_core.averaging.slowflow.SlowFlow` (eqs. 2, 12).  The phase equation is singular when
     a pair amplitude is zero (the phase of a mode at rest is undefined): :meth:`rhs`
     raises ``ValueError`` there.  See the module docstring for the derivation.
 
@@ -319,7 +223,7 @@ class ResonantSlowFlow:
             P = abs(p[i] + p[j] * np.exp(1j * psi))
             amps = np.abs(p[others])
             h0, hs, h_other = self._heaviside_terms(P, amps)
-            G[i], G[j], C[0], C[1] = _heaviside_pair_averages(p[i], p[j], b[i], b[j], psi,
+            G[i], G[j], C[0], C[1] = heaviside_pair_averages(p[i], p[j], b[i], b[j], psi,
                                                               h0, h0 - 2 * hs)
             G[others] = b[others] * h_other
             return G, C
@@ -332,7 +236,7 @@ class ResonantSlowFlow:
             g = np.array(sign_average_two_modes(contrib[0], contrib[1]), dtype=float)
         else:
             g = sign_average(contrib)
-        G[i], G[j], C[0], C[1] = _sign_pair_averages(b[i], b[j], psi, g[0])
+        G[i], G[j], C[0], C[1] = sign_pair_averages(b[i], b[j], psi, g[0])
         G[others] = np.sign(b[others]) * g[1:]
         return G, C
 
@@ -344,7 +248,7 @@ class ResonantSlowFlow:
             rest = 0.5 if x0 == 0 else float(x0 > 0)
             return rest, 0.5 * rest, np.full(amps.size, 0.5 * rest)
         if not np.any(amps > 0):  # the pair alone: the closed forms of eq. 18
-            h0, hs = _heaviside_alone(P, x0)
+            h0, hs = heaviside_alone(P, x0)
             return h0, hs, np.full(amps.size, 0.5 * h0)
         k = int(np.argmax(contrib))
         rest = [m for m in range(contrib.size) if m != k]
@@ -369,7 +273,7 @@ class ResonantSlowFlow:
     def _outside_rule(self, A, psi, others):
         """Nodes (Q, m) and weights (Q,) over the phases of the active modes outside the pair.
 
-        One such mode: Gauss-Legendre pieces (clustered as in :mod:`saf_core._phase_average`)
+        One such mode: Gauss-Legendre pieces (clustered as in :mod:`saf_core.averaging.phase_average`)
         split where its contribution meets a critical value of the pair's switching function,
         the kinks of the inner average.  Several: the periodic trapezoid rule on a tensor grid.
         """
@@ -390,7 +294,7 @@ class ResonantSlowFlow:
         if np.any(np.abs(slope) > 0):
             roots = np.roots(slope[::-1][np.flatnonzero(np.abs(slope[::-1]) > 1e-300)[0]:])
             crit = np.mod(np.angle(roots[np.abs(np.abs(roots) - 1) < ROOT_CIRCLE_TOL]), 2 * np.pi)
-            values, _ = _laurent_eval(coef, crit)
+            values, _ = laurent_eval(coef, crit)
             if self._heaviside:
                 amp = A[k] * self._tip[k]
                 rel = np.clip(-(base + values) / amp, -1, 1)
@@ -403,7 +307,7 @@ class ResonantSlowFlow:
                 cuts += list(np.mod(angles, 2 * np.pi)) + list(np.pi - angles)
         edges = np.unique(np.clip(cuts, 0, 2 * np.pi))
         edges = edges[np.r_[True, np.diff(edges) > 1e-13]]
-        t, dt = pa._piece_rule(pa.NODES_PER_PIECE)
+        t, dt = pa.piece_rule(pa.NODES_PER_PIECE)
         lo, width = edges[:-1], np.diff(edges)
         phases = (lo[:, None] + width[:, None] * t).ravel()
         weights = (width[:, None] * dt).ravel() / (2 * np.pi)
@@ -559,15 +463,15 @@ class ResonantSlowFlow:
 
         def heaviside(a_i, a_j, psi):
             p_i, p_j = a_i * tip_i, a_j * tip_j
-            h0, hs = _heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
+            h0, hs = heaviside_alone(math.hypot(p_i + p_j * math.cos(psi),
                                                  p_j * math.sin(psi)), x0)
-            return _heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j, psi,
+            return heaviside_pair_averages(p_i, p_j, p_i * w_i, p_j * w_j, psi,
                                             h0, h0 - 2 * hs)
 
         def sign(a_i, a_j, psi):
             b_i, b_j = a_i * tip_i * w_i, a_j * tip_j * w_j
             R = math.hypot(b_i + b_j * math.cos(psi), b_j * math.sin(psi))
-            return _sign_pair_averages(b_i, b_j, psi, 2 / math.pi if R > 0 else 0.0)
+            return sign_pair_averages(b_i, b_j, psi, 2 / math.pi if R > 0 else 0.0)
 
         return heaviside if self._heaviside else sign
 
@@ -670,516 +574,3 @@ class ResonantSlowFlow:
                            dominant=big + 1, partner=small + 1,
                            partner_share=float(A[small] / A[big]), modes=self.modes,
                            ratio=self.ratio)
-
-
-def _heaviside_alone(P: float, x0: float):
-    """``<H>`` and ``<H sin^2 u>`` for one sinusoid of amplitude ``P > 0`` under the offset
-    ``x0`` (the closed forms behind eq. 18)."""
-    z = min(max(x0 / P, -1.0), 1.0)
-    arc = math.acos(-z)
-    return arc / math.pi, (arc + z * math.sqrt(1 - z * z)) / (2 * math.pi)
-
-
-def _sign_pair_averages(b_i: float, b_j: float, psi: float, g: float):
-    """``G_i, G_j, C_i, C_j`` of a 1:1 pair under sign forcing, whose tip velocity
-    contributions ``b_i``, ``b_j`` add to one sinusoid of amplitude ``R`` and phase ``chi``
-    (``z = b_i + b_j e^{i psi}``); ``g`` is the sign average of that sinusoid among the
-    other modes' contributions."""
-    chi = math.atan2(b_j * math.sin(psi), b_i + b_j * math.cos(psi))
-    return (math.cos(chi) * g, math.cos(psi - chi) * g,
-            math.sin(chi) * g, math.sin(chi - psi) * g)
-
-
-def _heaviside_pair_averages(p_i: float, p_j: float, b_i: float, b_j: float, psi: float,
-                             h0: float, h2: float):
-    """``G_i, G_j, C_i, C_j`` of a 1:1 pair under Heaviside forcing: tip displacement
-    contributions ``p`` (they set the switching phase ``chi`` of
-    ``z = p_i + p_j e^{i psi}``), velocity contributions ``b``, and ``h0 = <H>``,
-    ``h2 = <H> - 2 <H sin^2 u>`` of the combined sinusoid."""
-    chi = math.atan2(p_j * math.sin(psi), p_i + p_j * math.cos(psi))
-    alpha = (-chi, psi - chi)                   # theta_k = u + alpha_k
-    out = []
-    for a_k in alpha:
-        ss = [0.5 * math.cos(a - a_k) * h0 - 0.5 * math.cos(a + a_k) * h2 for a in alpha]
-        sc = [0.5 * math.sin(a + a_k) * h2 + 0.5 * math.sin(a - a_k) * h0 for a in alpha]
-        out.append((b_i * ss[0] + b_j * ss[1], b_i * sc[0] + b_j * sc[1]))
-    (G_i, C_i), (G_j, C_j) = out
-    return G_i, G_j, C_i, C_j
-
-
-def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
-    """The 2-DOF chain ``masses=[1, mu]``, ``stiffnesses=[1, mu*kappa]`` with the given
-    ``omega_2/omega_1`` and ``q`` (of eqs. 5-7), solved for ``(mu, kappa)`` by Newton's method.
-
-    A small tip mass with ``kappa ~ 1`` puts the two frequencies close together: this is
-    the family in which near-1:1 locking is studied.
-
-    Examples
-    --------
-    >>> import saf_core as saf
-    >>> ch = saf.two_dof_chain(1.05, 1.5, beta=0.02)
-    >>> round(float(ch.omega[1] / ch.omega[0]), 12), round(float(ch.q[0]), 12)
-    (1.05, 1.5)
-    """
-    ratio = as_finite_scalar(frequency_ratio, "frequency_ratio")
-    q = as_finite_scalar(q, "q")
-    beta = as_finite_scalar(beta, "beta")
-    if ratio <= 1:
-        raise ValueError(f"`frequency_ratio` must exceed 1, got {frequency_ratio!r}")
-    if q <= 0:
-        raise ValueError(f"`q` must be positive, got {q!r}")
-
-    def build(x):
-        return Chain([1.0, math.exp(x[0])], [1.0, math.exp(x[0] + x[1])], beta=beta)
-
-    def residual(x):
-        ch = build(x)
-        return [math.log(ch.omega[1] / ch.omega[0] / ratio), math.log(ch.q[0] / q)]
-
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", AveragingValidityWarning)
-        warnings.simplefilter("ignore", RuntimeWarning)
-        # small tip mass, kappa ~ 1: omega_2^2/omega_1^2 ~ 1 + 2 sqrt(mu)
-        guess = math.log(max(((ratio**2 - 1) / 2) ** 2, 1e-12))
-        for start in ([guess, 0], [guess, 0.1], [guess, -0.1], [-6, 0], [-4, 0], [-2, 0],
-                      [0, 1], [1, 2], [-1, 1]):
-            try:
-                sol = optimize.root(residual, start, method="hybr", options={"xtol": 1e-14})
-            except (ValueError, OverflowError):
-                continue
-            # hybr may report "no progress" once the residual is at rounding level
-            if np.max(np.abs(residual(sol.x))) < 1e-12:
-                break
-        else:
-            raise ValueError(f"no chain of the family has `frequency_ratio`={ratio} and `q`={q}")
-    return build(sol.x)
-
-
-# ---------------------------------------------------------------------------------
-# screening a chain for near resonances
-# ---------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class NearResonance:
-    """A mode pair close to a low-order frequency ratio, as found by :func:`near_resonances`.
-
-    Attributes
-    ----------
-    modes : (int, int)
-        1-based pair ``(i, j)``, ``omega_j > omega_i``.
-    ratio : (int, int)
-        ``(p, r)``: ``omega_j/omega_i ~ p/r``.
-    frequency_ratio : float
-    detuning : float
-        ``r omega_j - p omega_i``.
-    detuning_in_decay_rates : float
-        ``|detuning| / max(d_i, d_j)``.
-    locking_width : float
-        Largest ``|detuning|`` (same units) at which the resonant flow's stability answer
-        for the pair differs from the independent-phase one, 0 when it never does within
-        ``LOCKING_SCAN`` decay rates; NaN when not computed (``widths=False``).
-    independent, resonant : str
-        Stability letters (``S``/``U``) of modes ``i`` and ``j``: independent phases (eqs.
-        6-7, 13-14) and resonant flow at the chain's own detuning.
-    prediction_holds : bool
-        ``independent == resonant``.
-    """
-
-    modes: tuple
-    ratio: tuple
-    frequency_ratio: float
-    detuning: float
-    detuning_in_decay_rates: float
-    locking_width: float
-    independent: str
-    resonant: str
-    prediction_holds: bool
-
-    def as_row(self) -> dict:
-        return {"modes": self.modes, "ratio": f"{self.ratio[0]}:{self.ratio[1]}",
-                "frequency_ratio": self.frequency_ratio, "detuning": self.detuning,
-                "detuning/decay": self.detuning_in_decay_rates, "locking_width": self.locking_width,
-                "independent": self.independent, "resonant": self.resonant,
-                "prediction_holds": self.prediction_holds}
-
-
-def independent_code(chain: Chain, forcing) -> str:
-    """The paper's stability letters per mode (eqs. 6-7, 13-14), without the resonance check."""
-    return code_from_eigenvalues(axial_eigenvalues(chain, forcing))
-
-
-def nearest_ratio(frequency_ratio: float, max_order: int) -> tuple:
-    """The coprime ``(p, r)``, ``r <= p <= max_order``, closest to ``frequency_ratio`` in log."""
-    best = None
-    for p in range(1, max_order + 1):
-        for r in range(1, p + 1):
-            if math.gcd(p, r) != 1:
-                continue
-            gap = abs(math.log(frequency_ratio * r / p))
-            if best is None or gap < best[0]:
-                best = (gap, (p, r))
-    return best[1]
-
-
-def partner_is_driven(flow: ResonantSlowFlow, dominant: int) -> bool:
-    """Whether the tip force of a ``dominant``-mode cycle has a harmonic at the partner's
-    frequency: always at 1:1; at ``p:1`` for the slower mode when the force has a ``p``-th
-    harmonic (Heaviside: every order; sign forcing, a square wave: odd ``p``); never for the
-    faster mode of ``p:r`` with ``p > r`` (its harmonics all lie above the partner)."""
-    p, r = flow.ratio
-    if (p, r) == (1, 1):
-        return True
-    if dominant != flow.modes[0] or r != 1:
-        return False
-    return isinstance(flow.forcing, HeavisideForcing) or p % 2 == 1
-
-
-def pair_letters(flow: ResonantSlowFlow, fallback: str) -> str:
-    """``S``/``U`` for the pair's two modes from the flow's locked states.
-
-    A mode whose cycle drives its partner (:func:`partner_is_driven`) has no cycle
-    without it: it is ``S`` exactly when a stable locked state dominated by it exists.  A
-    mode that does not drive its partner keeps its independent-phase letter from
-    ``fallback`` (two letters, modes ``i, j``) unless a locked state dominated by it exists,
-    which then decides.
-    """
-    states = flow.locked_points()
-    letters = []
-    for mode, old in zip(flow.modes, fallback):
-        mine = [s for s in states if s.dominant == mode]
-        if mine or partner_is_driven(flow, mode):
-            letters.append("S" if any(s.stable for s in mine) else "U")
-        else:
-            letters.append(old)
-    return "".join(letters)
-
-
-def _candidate_pairs(chain: Chain, max_order: int):
-    omega, d = chain.omega, chain.decay_rates
-    for i in range(chain.n):
-        for j in range(i + 1, chain.n):
-            p, r = nearest_ratio(omega[j] / omega[i], max_order)
-            delta = r * omega[j] - p * omega[i]
-            yield i, j, (p, r), delta, abs(delta) / max(d[i], d[j])
-
-
-def _locking_width(flow: ResonantSlowFlow, fallback: str, independent: str, rate: float,
-                   steps: int = 12, refine: int = 5) -> float:
-    """Largest ``|Delta|`` with an answer different from ``independent`` (geometric scan
-    down from ``LOCKING_SCAN * rate``, then bisection in log)."""
-    sign = 1.0 if flow.detuning >= 0 else -1.0
-    grid = LOCKING_SCAN * rate * np.geomspace(1.0, 1e-2, steps)
-
-    def differs(width):
-        return pair_letters(flow.with_detuning(sign * width), fallback) != independent
-
-    previous = None
-    for w in grid:
-        if differs(w):
-            if previous is None:
-                return float(w)
-            lo, hi = w, previous  # differs at lo, agrees at hi
-            for _ in range(refine):
-                mid = math.sqrt(lo * hi)
-                lo, hi = (mid, hi) if differs(mid) else (lo, mid)
-            return float(math.sqrt(lo * hi))
-        previous = w
-    return 0.0
-
-
-def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool = True,
-                    scan: float | None = None) -> ResultList:
-    """Mode pairs near a low-order frequency ratio and what the resonant flow says there.
-
-    Every pair ``i < j`` is matched to its nearest coprime ratio ``p/r`` with
-    ``r <= p <= max_order``; pairs closer than ``scan`` decay rates (default
-    ``LOCKING_SCAN``) of it are reported, with the stability of the pair's modes by the
-    independent-phase criterion and by :class:`ResonantSlowFlow` at the chain's detuning.
-
-    Parameters
-    ----------
-    chain, forcing
-    max_order : int
-        Largest ``p`` considered.
-    widths : bool
-        Also compute each pair's locking width (a scan of the detuning: ~20 locked-state
-        searches per pair).
-    scan : float, optional
-        Reporting range in decay rates ``max(d_i, d_j)``.
-
-    Returns
-    -------
-    ResultList of NearResonance
-
-    Examples
-    --------
-    >>> import saf_core as saf
-    >>> ch = saf.two_dof_chain(1.05, 1.95, beta=0.02)
-    >>> [(r.ratio, r.independent, r.resonant) for r in saf.near_resonances(ch, saf.SignForcing(0.02), widths=False)]
-    [((1, 1), 'SS', 'US')]
-    """
-    check_chain_forcing(chain, forcing)
-    if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)) or max_order < 1:
-        raise ValueError(f"`max_order` must be a positive integer, got {max_order!r}")
-    scan = LOCKING_SCAN if scan is None else as_finite_scalar(scan, "scan")
-    code = independent_code(chain, forcing)
-    rows = []
-    for i, j, ratio, delta, in_rates in _candidate_pairs(chain, int(max_order)):
-        if in_rates >= scan:
-            continue
-        flow = ResonantSlowFlow(chain, forcing, (i + 1, j + 1), ratio)
-        fallback = code[i] + code[j]
-        resonant = pair_letters(flow, fallback)
-        rate = max(chain.decay_rates[i], chain.decay_rates[j])
-        width = _locking_width(flow, fallback, fallback, rate) / rate if widths else math.nan
-        rows.append(NearResonance(modes=(i + 1, j + 1), ratio=ratio,
-                                  frequency_ratio=float(chain.omega[j] / chain.omega[i]),
-                                  detuning=float(delta), detuning_in_decay_rates=float(in_rates),
-                                  locking_width=float(width), independent=fallback,
-                                  resonant=resonant, prediction_holds=resonant == fallback))
-    return ResultList(rows)
-
-
-#: Two near pairs that share a mode, each closer than this many decay rates to its ratio,
-#: make a cluster of three or more mutually locked modes, which a pair analysis cannot
-#: describe: in the last six-mass chain of chapter 7 (modes 4, 5, 6 within 7 % of each
-#: other) the exact motion settles on a three-mode locked cycle that neither the paper's
-#: criterion nor the pair flow predicts (tests/test_resonant_simulation.py).  The value is
-#: the scale of the widths in :data:`LOCKING_SCAN`'s notes.
-CLUSTER_LINK = 5.0
-
-
-def resonance_clusters(rows) -> tuple:
-    """Groups (sorted mode tuples) of three or more modes linked by near pairs of ``rows``
-    (:func:`near_resonances` results) closer than :data:`CLUSTER_LINK` decay rates."""
-    parent = {}
-
-    def root(m):
-        while parent.setdefault(m, m) != m:
-            m = parent[m]
-        return m
-
-    for row in rows:
-        if row.detuning_in_decay_rates < CLUSTER_LINK:
-            a, b = (root(m) for m in row.modes)
-            parent[a] = b
-    groups = {}
-    for m in parent:
-        groups.setdefault(root(m), []).append(m)
-    return tuple(sorted(tuple(sorted(g)) for g in groups.values() if len(g) >= 3))
-
-
-#: Largest ``p`` of the ratios ``p:r`` (``r <= p``) that :func:`locking_screen` examines:
-#: 1:1, 2:1, 3:1 and 3:2, the orders whose locked states the package has checked against
-#: the exact simulator (sign 1:1 and 3:1, Heaviside 1:1 and 2:1).
-SCREEN_ORDER = 3
-
-
-@dataclass(frozen=True)
-class LockingScreen:
-    """Verdict of :func:`locking_screen` on one chain under one forcing.
-
-    Attributes
-    ----------
-    clear : bool
-        No mode pair inside its locking width and no cluster of three or more locked modes:
-        the paper's independent-phase stability letters hold for this chain.
-    inside : tuple of NearResonance
-        The pairs inside their locking width (``prediction_holds`` False).
-    clusters : tuple of tuple
-        Groups of :func:`resonance_clusters` linked by near-1:1 pairs.
-    examined : ResultList of NearResonance
-        Every pair close enough to a low-order ratio to be examined.
-    """
-
-    clear: bool
-    inside: tuple
-    clusters: tuple
-    examined: ResultList
-
-    def summary(self) -> str:
-        """One line naming what makes the chain unclear (empty when it is clear)."""
-        parts = [f"modes {r.modes[0]}-{r.modes[1]} at {r.ratio[0]}:{r.ratio[1]} "
-                 f"({r.detuning_in_decay_rates:.3g} decay rates, letters {r.independent} -> "
-                 f"{r.resonant})" for r in self.inside]
-        parts += ["modes " + "-".join(map(str, group)) + " locked as a group"
-                  for group in self.clusters]
-        return "; ".join(parts)
-
-
-def locking_screen(chain: Chain, forcing, max_order: int = SCREEN_ORDER) -> LockingScreen:
-    """Whether any mode pair of ``chain`` lies inside its locking width.
-
-    The locking width of a pair (:attr:`NearResonance.locking_width`) is the largest
-    detuning ``|r omega_j - p omega_i|`` at which :class:`ResonantSlowFlow` gives the pair's
-    modes other stability letters than the paper's independent-phase criterion (eqs. 6-8
-    and Table 1 for sign forcing, Tables 3-4 for Heaviside forcing).  A pair is inside it
-    when the two answers differ at the chain's *own* detuning, so the screen compares them
-    there (:func:`near_resonances` with ``widths=False``: one locked-state search per
-    examined pair, no scan of the detuning) and adds the cluster check of
-    :func:`resonance_clusters`, where no pair analysis applies.  Clusters are formed from
-    the near-1:1 pairs only, as in the warning of :func:`saf_core.stability_code`: the
-    three-mode locking that motivates them was seen among modes within a few per cent of
-    each other, while a chain of a 3:1 and a 3:2 pair (widths measured near zero) is
-    ordinary in designed chains and is judged pair by pair.
-
-    The verdict does not depend on the size of the forcing where the flow has no scale of
-    its own: under sign forcing the resonant flow is unchanged when ``eps`` and every
-    amplitude are multiplied by the same factor (the averages of ``sign`` are of degree
-    0 in the amplitudes), so any ``eps`` gives the same verdict; under Heaviside forcing
-    ``(A, x0)`` scale together, so only ``eps``, ``beta`` and the sign of ``x0`` matter.
-
-    Parameters
-    ----------
-    chain : Chain
-    forcing : SignForcing or HeavisideForcing
-    max_order : int, optional
-        Largest ``p`` of the ratios examined, default :data:`SCREEN_ORDER`.
-
-    Returns
-    -------
-    LockingScreen
-
-    Examples
-    --------
-    A 2-DOF chain with ``omega_2/omega_1 = 1.05`` near ``q = 2``: the locked mode-1 cycle is
-    unstable where the paper's criterion calls both modes stable.
-
-    >>> import saf_core as saf
-    >>> from saf_core.resonant import locking_screen
-    >>> verdict = locking_screen(saf.two_dof_chain(1.05, 1.95, beta=0.02), saf.SignForcing(0.02))
-    >>> verdict.clear, verdict.summary()
-    (False, 'modes 1-2 at 1:1 (4.6 decay rates, letters SS -> US)')
-    >>> locking_screen(saf.two_dof_chain(1.05, 1.5, beta=0.02), saf.SignForcing(0.02)).clear
-    True
-    """
-    rows = near_resonances(chain, forcing, max_order, widths=False)
-    inside = tuple(row for row in rows if not row.prediction_holds)
-    clusters = resonance_clusters([row for row in rows if row.ratio == (1, 1)])
-    return LockingScreen(clear=not inside and not clusters, inside=inside, clusters=clusters,
-                         examined=rows)
-
-
-def resonant_stability_code(chain: Chain, forcing, max_order: int = 3) -> str:
-    """Stability letter per mode with every near resonance accounted for.
-
-    Modes outside near-resonant pairs keep the paper's letter; a mode in one or more
-    pairs of :func:`near_resonances` is ``S`` only if every such pair's resonant flow calls
-    it stable (the locked state's Jacobian includes the growth of all other modes).  Modes
-    of a :func:`resonance_clusters` group are marked ``?``: there the modes lock as a group
-    and neither criterion applies.
-
-    Examples
-    --------
-    >>> import saf_core as saf
-    >>> ch = saf.two_dof_chain(1.05, 1.95, beta=0.02)
-    >>> saf.resonant_stability_code(ch, saf.SignForcing(0.02))
-    'US'
-    """
-    code = list(independent_code(chain, forcing))
-    rows = near_resonances(chain, forcing, max_order, widths=False)
-    clustered = {m for group in resonance_clusters(rows) for m in group}
-    verdict = {}
-    for row in rows:
-        for mode, letter in zip(row.modes, row.resonant):
-            verdict[mode] = verdict.get(mode, True) and letter == "S"
-    for mode, ok in verdict.items():
-        code[mode - 1] = "?" if mode in clustered else ("S" if ok else "U")
-    return "".join(code)
-
-
-#: Order of the ratios that :func:`saf_core.stability_code` screens by default: 1:1 only.
-#: The locking widths measured for 2:1 (0.46 decay rates) and 3:1 (0) are small, and
-#: their general-path search costs seconds per pair; :func:`near_resonances` with
-#: ``max_order=3`` examines them on request.
-WARNING_ORDER = 1
-
-
-def warn_if_resonant(chain: Chain, forcing, code: str, max_order: int = WARNING_ORDER) -> None:
-    """Warn (``AveragingValidityWarning``) when a near resonance changes ``code``."""
-    if not any(rates < LOCKING_SCAN for *_, rates in _candidate_pairs(chain, max_order)):
-        return
-    corrected = resonant_stability_code(chain, forcing, max_order)
-    if corrected != code:
-        unknown = ("; '?': modes locked as a group of three or more, where neither criterion "
-                   "applies") if "?" in corrected else ""
-        warnings.warn(
-            f"near-resonant mode pairs change the stability code from {code!r} to {corrected!r}"
-            f"{unknown}: the independent-phase averaging does not hold there; see "
-            "saf_core.near_resonances and saf_core.resonant_stability_code",
-            AveragingValidityWarning, stacklevel=3)
-
-
-def weakest_locked_state(flow: ResonantSlowFlow, dominant: int):
-    """The locked state dominated by ``dominant`` with the smallest partner share -- the
-    continuation of that mode's single-mode cycle -- or None."""
-    mine = [s for s in flow.locked_points() if s.dominant == dominant]
-    return min(mine, key=lambda s: s.partner_share) if mine else None
-
-
-def one_to_one_boundary(frequency_ratio: float, forcing, beta: float, mode: int = 1,
-                        q_range=None, steps: int = 24, xtol: float = 1e-4):
-    """``q`` at which the locked cycle of ``mode`` of :func:`two_dof_chain` is lost near 1:1.
-
-    The paper's criterion puts this at ``q = 2`` for mode 1 and ``q = 1/2`` for mode 2,
-    for every frequency ratio (eqs. 6-8).  The state of :func:`weakest_locked_state` is
-    taken at the safe end of ``q_range`` (default ``(1.0, 1.999)`` for mode 1,
-    ``(1.0, 0.501)`` for mode 2, first entry the start) and continued along ``steps``
-    values of ``q``, each solve started from the previous state; the first ``q`` where it
-    turns unstable (Hopf) or ceases to exist (saddle-node, or it is no longer dominated by
-    ``mode``) is refined by bisection.  None when the state survives the whole range or
-    does not exist at its start.
-
-    Examples
-    --------
-    >>> import saf_core as saf
-    >>> round(saf.resonant.one_to_one_boundary(1.05, saf.SignForcing(0.02), beta=0.02), 2)
-    1.88
-    """
-    if mode not in (1, 2):
-        raise ValueError(f"`mode` must be 1 or 2, got {mode!r}")
-    if q_range is None:
-        q_range = (1.0, 1.999) if mode == 1 else (1.0, 0.501)
-    start, end = (float(v) for v in q_range)
-
-    def follow(q, anchor):
-        flow = ResonantSlowFlow(two_dof_chain(frequency_ratio, q, beta), forcing, (1, 2), (1, 1))
-        near = flow.locked_point_near(anchor.amplitudes, anchor.psi)
-        return near if near is not None and near.dominant == mode and near.stable else None
-
-    first = ResonantSlowFlow(two_dof_chain(frequency_ratio, start, beta), forcing, (1, 2), (1, 1))
-    state = weakest_locked_state(first, mode)
-    if state is None or not state.stable:
-        return None
-    prev = start
-    for q in np.linspace(start, end, steps)[1:]:
-        nxt = follow(q, state)
-        if nxt is None:
-            good, bad, anchor = prev, q, state
-            while abs(bad - good) > xtol:
-                mid = 0.5 * (good + bad)
-                found = follow(mid, anchor)
-                if found is None:
-                    bad = mid
-                else:
-                    good, anchor = mid, found
-            return float(0.5 * (good + bad))
-        state, prev = nxt, q
-    return None
-
-
-def simulated_amplitudes(chain: Chain, forcing, state: LockedState, decay_times: float = 30.0,
-                         factors=None, window: float = 0.1) -> np.ndarray:
-    """Modal amplitudes of an exact run (:func:`saf_core.simulate`) started on ``state``,
-    averaged over the last ``window`` share of ``decay_times`` slowest decay times.
-
-    ``factors`` (n,) scales the starting amplitudes (a small push off the state).
-    """
-    if factors is not None:
-        state = replace(state, amplitudes=state.amplitudes * np.asarray(factors, dtype=float))
-    x, v = state.initial_state(chain)
-    T = as_finite_scalar(decay_times, "decay_times") / float(np.min(chain.decay_rates))
-    res = simulate(chain, forcing, x, v, (0.0, T), t_eval=np.linspace((1 - window) * T, T, 2000))
-    if not res.success:
-        raise ValueError(f"`state`: the run did not finish ({res.message})")
-    return modal_amplitudes(res, chain).mean(axis=1)

@@ -1,4 +1,4 @@
-"""Compiled average along the resonant curve of :mod:`saf_core.resonant` (kept apart so
+"""Compiled average along the resonant curve of :mod:`saf_core.resonance.flow` (kept apart so
 that numba's on-disk cache survives edits of the pure-Python module)."""
 from __future__ import annotations
 

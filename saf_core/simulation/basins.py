@@ -4,7 +4,7 @@ The paper checks its slow-flow predictions (Figs. 6, 8(a)-(c), 9) by simulating 
 physical chain from many initial conditions -- half near the unstable origin, half
 near the sphere of radius ``2 L_1`` of eq. (11) in modal amplitude space -- and
 counting which single-mode limit cycle each one reaches.  This module does that with
-the exact simulator of :mod:`saf_core.simulate`.
+the exact simulator of :mod:`saf_core.simulation.simulate`.
 
 Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``0`` = anything
 else (mixed, quasi-periodic, decayed to rest, not settled within the time limit);
@@ -19,32 +19,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernel
-from ._executor import executor_for
-from ._switched import switched_system
-from ._validation import as_count as _as_count
-from ._validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in,
+from . import kernel as _kernel
+from .._util.executor import executor_for
+from .switched import switched_system
+from .._util.validation import as_count as _as_count
+from .._util.validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in,
                           as_seed)
-from ._model_checks import check_chain_forcing
-from .chain import Chain
-from .axial import axial_amplitudes
-from .critical import amplitude_bounds
-from .forcing import SignForcing
-from .resonant import ResonantSlowFlow, near_resonances
-from .simulate import (SimulationResult, _as_state, default_max_switches, divergence_bounds,
-                       modal_amplitudes)
+from ..model.checks import check_chain_forcing
+from ..model.chain import Chain
+from ..averaging.axial import axial_amplitudes
+from ..averaging.critical import amplitude_bounds
+from ..model.forcing import SignForcing
+from .labellers import LockedCycleLabeller
+from .simulate import default_max_switches, divergence_bounds, modal_amplitudes
 
 SCHEMES = ("paper", "uniform")
 #: "Near the origin": modal amplitude radius below this fraction of 2 L_1.
 NEAR_ORIGIN = 0.05
 #: "Near the boundary": radius between this fraction of 2 L_1 and 2 L_1.
 NEAR_BOUNDARY = 0.9
-#: Harmonics of the tip force summed in the forced-response level of a passive mode.
-FORCED_HARMONICS = 25
-#: Factor of the divergence rule (:func:`saf_core.simulate.divergence_bounds`) in a basin
+#: Factor of the divergence rule (:func:`saf_core.simulation.simulate.divergence_bounds`) in a basin
 #: study: a run counts as diverged once its state is this many times larger than the
 #: sampling radius (or its own start, if larger).  Smaller than the simulator's
-#: :data:`saf_core.simulate.DIVERGENCE_FACTOR`: every attractor lies inside the ball.
+#: :data:`saf_core.simulation.simulate.DIVERGENCE_FACTOR`: every attractor lies inside the ball.
 BASIN_DIVERGENCE_FACTOR = 100.0
 
 
@@ -97,7 +94,7 @@ MAX_ICS = 10_000_000
 def default_radius(ch: Chain, forcing) -> float:
     """Radius of the sampled ball in modal amplitude space.
 
-    Sign forcing: ``2 L_1`` with ``L_1`` from :func:`saf_core.critical.amplitude_bounds`
+    Sign forcing: ``2 L_1`` with ``L_1`` from :func:`saf_core.averaging.critical.amplitude_bounds`
     (eq. 11).  Heaviside forcing has no such bound in the paper; the ball then has
     radius twice the largest single-mode amplitude ``A_k*`` (or ``2|x0|/min Phi_nk``
     when no mode has a limit cycle), which contains every single-mode cycle.
@@ -117,7 +114,7 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
     ``scheme="paper"``: the first ``n//2`` have modal amplitude vectors of length below
     ``0.05 R`` (near the unstable origin), the rest lengths between ``0.9 R`` and ``R``
     (near the boundary of the region of eq. 11), with ``R = 2 L_1`` from
-    :func:`saf_core.critical.amplitude_bounds`.  ``scheme="uniform"``: uniform in the
+    :func:`saf_core.averaging.critical.amplitude_bounds`.  ``scheme="uniform"``: uniform in the
     ball of radius ``R``.  Directions are uniform on the non-negative part of the
     sphere, phases uniform in ``[0, 2 pi)``; the result is a deterministic function of
     ``seed``.
@@ -161,236 +158,6 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
                              radius=R, scheme=scheme)
 
 
-# -- labels ---------------------------------------------------------------------------
-def forced_levels(ch: Chain, forcing, A_star: np.ndarray) -> np.ndarray:
-    """``U[k, j]``: modal amplitude of passive mode ``j`` forced by the tip force of the
-    mode-``k`` limit cycle (as measured by :func:`modal_amplitudes`).
-
-    The tip force is periodic with frequency ``omega_k`` and amplitude ``F0`` (``eps``
-    for sign forcing, ``eps*Phi_nk*omega_k*A_k*`` for Heaviside); its harmonics are
-    bounded by those of a square wave, ``4 F0/(pi m)``.  Each harmonic drives mode
-    ``j`` through its damped receptance; ``max(1, m omega_k/omega_j)`` converts the
-    response into the measured amplitude ``sqrt(y^2 + (ydot/omega_j)^2)``.
-    """
-    w = ch.omega
-    n = ch.n
-    m = np.arange(1, FORCED_HARMONICS + 1)
-    if isinstance(forcing, SignForcing):
-        F0 = np.full(n, forcing.eps)
-        m = m[m % 2 == 1]
-    else:
-        F0 = forcing.eps * ch.tip * w * np.nan_to_num(A_star)
-    U = np.zeros((n, n))
-    for k in range(n):
-        wf = m * w[k]
-        for j in range(n):
-            if j == k:
-                continue
-            rec = np.abs(w[j] ** 2 - wf**2 + 1j * ch.beta * w[j] ** 2 * wf)
-            U[k, j] = np.sum(4 * F0[k] * ch.tip[j] / (np.pi * m) / rec * np.maximum(1, wf / w[j]))
-    return U
-
-
-def _labels_from(A, freq, A_star, U, omega, amp_rtol, freq_rtol, other_factor):
-    """Vectorised labelling of amplitude rows A (k, n) with dominant frequencies."""
-    k_ics, n = A.shape
-    labels = np.zeros(k_ics, dtype=np.int64)
-    for k in range(n):
-        if not np.isfinite(A_star[k]):
-            continue
-        ok = np.abs(A[:, k] / A_star[k] - 1) <= amp_rtol
-        for j in range(n):
-            if j != k:
-                ok &= A[:, j] <= other_factor * U[k, j]
-        with np.errstate(invalid="ignore"):
-            ok &= np.abs(freq / omega[k] - 1) <= freq_rtol
-        labels[ok] = k + 1
-    return labels
-
-
-@dataclass(frozen=True, eq=False)
-class LimitCycleLabeller:
-    """Maps a state, or a simulated run, to the single-mode limit cycle it sits on.
-
-    Label ``k`` (1-based) when mode ``k`` has a predicted single-mode limit cycle of
-    amplitude ``A_k*`` (:func:`saf_core.axial.axial_amplitudes`), its modal
-    amplitude is within ``amp_rtol`` of ``A_k*``, every other mode is no larger than
-    ``other_factor`` times its forced response to that cycle (:func:`forced_levels`)
-    and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;
-    otherwise 0.
-
-    Its subclass :class:`LockedCycleLabeller` is the default labeller of
-    :func:`basin_fractions`.  Any object with the same
-    two methods can replace it (the role of a mapper in Attractors.jl):
-
-    * ``label_states(x, v, frequency) -> ndarray of int``: ``x, v`` of shape ``(k, n)``
-      (physical displacements and velocities), ``frequency`` of shape ``(k,)`` (dominant
-      angular frequency over the last check interval, NaN when unknown);
-    * ``label_run(result) -> int`` for one :class:`~saf_core.simulate.SimulationResult`.
-
-    Labels are integers: positive ones name attractors (a run stops once the same
-    positive label was found at ``settle_checks`` consecutive checks), ``0`` means "not
-    identified", and ``-1`` is set by the orchestration for diverged runs.  The
-    labeller must be picklable to run on a process pool or a cluster.
-
-    Parameters
-    ----------
-    chain : Chain
-    forcing : SignForcing or HeavisideForcing
-    amp_rtol, freq_rtol, other_factor : float
-        Tolerances of the criteria above (positive).
-
-    Examples
-    --------
-    >>> import numpy as np, saf_core as saf
-    >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
-    >>> labeller = saf.LimitCycleLabeller(ch, saf.SignForcing(0.01))
-    >>> res = saf.simulate(ch, saf.SignForcing(0.01), [0.0], [0.01], (0.0, 1500.0))
-    >>> labeller.label_run(res)
-    1
-    """
-
-    chain: Chain
-    forcing: object
-    amp_rtol: float = 0.1
-    freq_rtol: float = 0.01
-    other_factor: float = 3.0
-
-    def __post_init__(self):
-        check_chain_forcing(self.chain, self.forcing)
-        for name in ("amp_rtol", "freq_rtol", "other_factor"):
-            object.__setattr__(self, name, as_positive_scalar(getattr(self, name), name))
-        A_star = axial_amplitudes(self.chain, self.forcing)
-        object.__setattr__(self, "_A_star", A_star)
-        object.__setattr__(self, "_levels", forced_levels(self.chain, self.forcing, A_star))
-
-    def label_states(self, x, v, frequency=None) -> np.ndarray:
-        """Labels of the states ``(x[i], v[i])`` with dominant frequencies ``frequency[i]``
-        (NaN or missing fails the frequency test)."""
-        n = self.chain.n
-        xs = _as_state(x, n, "x", batch=True)
-        vs = _as_state(v, n, "v", batch=True)
-        if vs.shape != xs.shape:
-            raise ValueError(f"`v` must have the shape of `x`, {xs.shape}")
-        freq = np.full(xs.shape[0], np.nan) if frequency is None else \
-            np.broadcast_to(np.asarray(frequency, float), (xs.shape[0],))
-        A = modal_amplitudes((xs.T, vs.T), self.chain).T
-        return _labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
-                            self.amp_rtol, self.freq_rtol, self.other_factor)
-
-    def label_run(self, result: SimulationResult) -> int:
-        """Label of a run's final state, with the frequency from its switches in the last
-        quarter of the run; a diverged run is labelled -1."""
-        if result.status == "diverged":
-            return -1
-        ts = result.t_switch
-        start = result.t[0] + 0.75 * (result.t_final - result.t[0])
-        tail = ts[ts >= start]
-        freq = np.pi * (tail.size - 1) / (tail[-1] - tail[0]) if tail.size >= 3 else np.nan
-        return int(self.label_states(result.x_final[None], result.v_final[None], [freq])[0])
-
-
-
-@dataclass(frozen=True, eq=False)
-class LockedCycleLabeller(LimitCycleLabeller):
-    """:class:`LimitCycleLabeller` that also recognises phase-locked cycles.
-
-    Near a 1:1 frequency ratio (within :data:`saf_core.resonant.LOCKING_SCAN` decay rates,
-    ratios up to ``max_order``) a single-mode cycle carries its partner along: the stable
-    locked states of :meth:`saf_core.ResonantSlowFlow.locked_points` replace it, often with
-    the partner at 20 % or more of the dominant amplitude, far above the forced level the
-    independent-phase labels allow.  A state the base criteria leave at 0 gets the label
-    of a locked state's dominant mode when both pair amplitudes lie within ``amp_rtol``
-    (relative to the dominant amplitude) of the locked ones and every mode outside the pair
-    stays below ``other_factor`` times its forced level; the frequency test is not applied
-    to locked states (the common frequency lies between the two modal ones).
-
-    Attributes
-    ----------
-    locked_states : tuple of LockedState
-        The stable locked states used, in the order they are tried.
-
-    Examples
-    --------
-    >>> import saf_core as saf
-    >>> ch = saf.two_dof_chain(1.05, 1.5, beta=0.02)
-    >>> labeller = saf.LockedCycleLabeller(ch, saf.SignForcing(0.02))
-    >>> [s.label for s in labeller.locked_states]
-    ['1<2', '2<1']
-    >>> x, v = labeller.locked_states[0].initial_state(ch)
-    >>> int(saf.LimitCycleLabeller(ch, saf.SignForcing(0.02)).label_states([x], [v])[0]), int(labeller.label_states([x], [v])[0])
-    (0, 1)
-    """
-
-    max_order: int = 1
-
-    def __post_init__(self):
-        super().__post_init__()
-        locked = []
-        for row in near_resonances(self.chain, self.forcing, self.max_order, widths=False):
-            flow = ResonantSlowFlow(self.chain, self.forcing, row.modes, row.ratio)
-            locked.extend(s for s in flow.locked_points() if s.stable)
-        object.__setattr__(self, "locked_states", tuple(locked))
-
-    def label_states(self, x, v, frequency=None) -> np.ndarray:
-        labels = np.asarray(super().label_states(x, v, frequency)).copy()
-        if not self.locked_states or not np.any(labels == 0):
-            return labels
-        n = self.chain.n
-        xs = _as_state(x, n, "x", batch=True)
-        vs = _as_state(v, n, "v", batch=True)
-        A = modal_amplitudes((xs.T, vs.T), self.chain).T
-        for state in self.locked_states:
-            pair = [m - 1 for m in state.modes]
-            dom = state.dominant - 1
-            ok = labels == 0
-            ok &= np.all(np.abs(A[:, pair] - state.amplitudes[pair])
-                         <= self.amp_rtol * state.amplitudes[dom], axis=1)
-            for j in range(n):
-                if j not in pair:
-                    ok &= A[:, j] <= self.other_factor * self._levels[dom, j]
-            labels[ok] = state.dominant
-        return labels
-
-def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
-                    freq_rtol: float = 0.01, other_factor: float = 3.0):
-    """Label end states by the single-mode limit cycle they sit on (:class:`LimitCycleLabeller`).
-
-    Parameters
-    ----------
-    ch, forcing
-    x : SimulationResult or array_like (n,) or (k, n)
-        A finished trajectory (see :meth:`LimitCycleLabeller.label_run`), or displacements.
-    v : array_like, optional
-        Velocities, same shape as ``x`` (when ``x`` is an array).
-    frequency : float or array_like, optional
-        Dominant angular frequency of each state (when ``x`` is an array); NaN or
-        missing fails the frequency test.
-    amp_rtol, freq_rtol, other_factor : float
-        Tolerances, see :class:`LimitCycleLabeller`.
-
-    Returns
-    -------
-    int or ndarray of int
-
-    Examples
-    --------
-    >>> import numpy as np, saf_core as saf
-    >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
-    >>> res = saf.simulate(ch, saf.SignForcing(0.01), [0.0], [0.01], (0.0, 1500.0))
-    >>> int(saf.label_attractor(ch, saf.SignForcing(0.01), res))
-    1
-    """
-    labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
-    if isinstance(x, SimulationResult):
-        return labeller.label_run(x)
-    if v is None:
-        raise ValueError("`v` is required when `x` is an array")
-    labels = labeller.label_states(x, v, frequency)
-    return int(labels[0]) if np.ndim(x) == 1 else labels
-
-
-# -- basin study ----------------------------------------------------------------------
 @dataclass(frozen=True)
 class BasinSettings:
     """How long each run of a basin study goes and when it stops (validated, frozen).
@@ -444,7 +211,7 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labe
     """Simulate one block of initial states until labelled; returns per-IC arrays.
 
     ``scale`` is the sampling radius: every attractor lies well inside the sampled
-    ball, so far outside it is divergence (:func:`saf_core.simulate.divergence_bounds`)."""
+    ball, so far outside it is divergence (:func:`saf_core.simulation.simulate.divergence_bounds`)."""
     sys = switched_system(ch, forcing)
     n = ch.n
     N = X0.shape[0]
@@ -609,7 +376,7 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     (dominant frequency from the switches in the last interval).  A run stops once the
     same positive label was found at ``settle_checks`` consecutive checks
     (``settle=True``), or at ``t_max`` decay times, where it keeps the label of its final
-    state; a run that diverges (:func:`saf_core.simulate.divergence_bounds` with
+    state; a run that diverges (:func:`saf_core.simulation.simulate.divergence_bounds` with
     :data:`BASIN_DIVERGENCE_FACTOR` and the sampling radius) is labelled -1.
 
     Parameters

@@ -1,13 +1,13 @@
 """Compiled event loop of the exact simulator (numba).
 
 Between switches the state is ``Xeq_r + Re(V_r z(t))`` with ``z(t) = z(0) exp(mu_r t)``
-(see :mod:`saf_core._switched`).  The loop samples the switching function
+(see :mod:`saf_core.simulation.switched`).  The loop samples the switching function
 ``g(t) = geq_r + Re(sum gc z)`` on a grid of an eighth of the fastest period (one
 complex multiplication per eigenvalue and sample), brackets its first sign change and
 refines the root by a safeguarded Newton iteration on the closed form, to a few ulps.
 It then maps the eigen-coefficients into the other region and goes on.
 
-Conventions (documented for users in :func:`saf_core.simulate.simulate`):
+Conventions (documented for users in :func:`saf_core.simulation.simulate.simulate`):
 
 * Region 1 is ``g > 0`` (``s = +1``), region 0 is ``g < 0`` (``s = -1``).  A switch is
   the first time ``s*g`` becomes negative.
@@ -176,7 +176,7 @@ def advance(X, t0, t_end, r, on_surface, arrays, bound, max_switches, n_switches
             rec_t, rec_X, rec_r):
     """Advance one trajectory from (X, t0) in region r to t_end.
 
-    ``arrays`` is the :class:`saf_core._switched.KernelArrays` of the system.
+    ``arrays`` is the :class:`saf_core.simulation.switched.KernelArrays` of the system.
     X is overwritten with the final state.  Switch times/states/new regions go to
     rec_* while there is room (len(rec_t) == 0: record nothing).  Returns
     (status, t_reached, r, on_surface, n_switches, n_rec, n_window, t_first, t_last),

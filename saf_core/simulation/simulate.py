@@ -1,6 +1,6 @@
 """Exact event-driven simulation of the chain under sign or Heaviside tip forcing.
 
-Eq. (1) with either forcing is piecewise linear (see :mod:`saf_core._switched`): each
+Eq. (1) with either forcing is piecewise linear (see :mod:`saf_core.simulation.switched`): each
 segment between two switches of the discontinuity is a closed-form solution
 (modal damped oscillators, or the eigen-decomposition of the first-order matrix of
 the Heaviside region ``x_n > -x0`` whose damping matrix is ``C - eps e_n e_n^T``).  Only
@@ -14,15 +14,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _kernel
-from ._switched import SwitchedSystem, evaluate_segments, switched_system
-from ._validation import (ArgumentTypeError, as_bool, as_finite_array, as_int,
+from . import kernel as _kernel
+from .switched import SwitchedSystem, evaluate_segments, switched_system
+from .._util.validation import (ArgumentTypeError, as_bool, as_finite_array, as_int,
                           as_positive_scalar)
-from ._model_checks import check_chain, check_chain_forcing
-from .chain import Chain
-from .forcing import forcing_scale
+from ..model.checks import check_chain, check_chain_forcing
+from ..model.chain import Chain
+from ..model.forcing import forcing_scale
 
-#: The divergence rule (:func:`divergence_bounds`, shared with :mod:`saf_core.basins`):
+#: The divergence rule (:func:`divergence_bounds`, shared with :mod:`saf_core.simulation.basins`):
 #: a trajectory is declared diverged once the size of its state exceeds a factor times
 #: the reference scale -- the larger of its initial state and a reference size.
 #: :func:`simulate` uses this factor and the forcing's natural amplitude scale, so growth
@@ -117,7 +117,7 @@ class SimulationResult:
         return pd.DataFrame(data)
 
 
-def _as_state(value, n: int, name: str, batch: bool = False) -> np.ndarray:
+def as_state(value, n: int, name: str, batch: bool = False) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -150,8 +150,8 @@ def divergence_bounds(sys: SwitchedSystem, X0: np.ndarray, scale: float,
     ``factor * max(|X0 - Xeq|_inf, scale) * (1 + vnorm)`` for each initial state (row of
     ``X0``), i.e. ``factor`` times the larger of the start's size and the reference
     ``scale`` (1 when both vanish).  :func:`simulate` uses :data:`DIVERGENCE_FACTOR` and
-    :func:`saf_core.forcing.forcing_scale`; a basin study uses its own factor and the
-    sampling radius (:data:`saf_core.basins.BASIN_DIVERGENCE_FACTOR`).
+    :func:`saf_core.model.forcing.forcing_scale`; a basin study uses its own factor and the
+    sampling radius (:data:`saf_core.simulation.basins.BASIN_DIVERGENCE_FACTOR`).
     """
     size = np.max(np.abs(X0 - sys.Xeq[0]), axis=1)
     ref = np.maximum(size, scale)
@@ -233,8 +233,8 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     check_chain_forcing(ch, forcing, "ch")
     sys = switched_system(ch, forcing)
     n = ch.n
-    x0 = _as_state(x0, n, "x0")
-    v0 = _as_state(v0, n, "v0")
+    x0 = as_state(x0, n, "x0")
+    v0 = as_state(v0, n, "v0")
     t0, t1 = _as_t_span(t_span)
     if t_eval is not None:
         t_eval = as_finite_array(t_eval, "t_eval")

@@ -14,8 +14,8 @@ closed form ``X(t) = Xeq_r + Re(V_r (w * exp(mu_r t)))``.  Regions with the moda
 damping ``beta*K`` are diagonalised analytically from the undamped modes; only the
 Heaviside region with the extra tip damping needs a numerical eigen-decomposition.
 
-Everything here is private plumbing for :mod:`saf_core.simulate` (array layout chosen
-for the compiled kernel in :mod:`saf_core._kernel`).
+Everything here is private plumbing for :mod:`saf_core.simulation.simulate` (array layout chosen
+for the compiled kernel in :mod:`saf_core.simulation.kernel`).
 """
 from __future__ import annotations
 
@@ -26,9 +26,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._model_checks import check_chain_forcing
-from .chain import Chain
-from .forcing import HeavisideForcing, SignForcing
+from ..model.checks import check_chain_forcing
+from ..model.chain import Chain
+from ..model.forcing import HeavisideForcing, SignForcing
 
 #: Samples of the switching function per period of the fastest eigenvalue: a sum of
 #: damped sinusoids has at most one zero and one extremum per eighth of its fastest
@@ -40,7 +40,7 @@ MAX_EIGENVECTOR_CONDITION = 1e10
 
 
 class KernelArrays(NamedTuple):
-    """Everything :func:`saf_core._kernel.advance` reads, in the layout it expects.
+    """Everything :func:`saf_core.simulation.kernel.advance` reads, in the layout it expects.
 
     Built by :func:`kernel_arrays`; coefficient arrays keep only the propagated half
     when every eigenvalue has a conjugate partner.

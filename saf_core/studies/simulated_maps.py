@@ -6,8 +6,8 @@ Table 3 with eqs. 13-14 and Fig. 8(d) for Heaviside forcing in the ``(q~2, q~4)`
 plane of a 4-DOF chain with ``q~1, q~3 < 1``) and checks it by simulation at a few
 points.  Here every cell of a grid gets a chain designed for its centre
 (:func:`saf_core.design_for_q` / :func:`saf_core.design_for_q_tilde`) and a basin study by exact
-simulation (:func:`saf_core.basins.basin_fractions`); the cells run through
-:func:`saf_core.sweeps.sweep`, so a map is resumable and runs on a process pool or a
+simulation (:func:`saf_core.simulation.basins.basin_fractions`); the cells run through
+:func:`saf_core.studies.sweeps.sweep`, so a map is resumable and runs on a process pool or a
 dask cluster.
 
 Each cell is then *classified*: ``agree`` when the modes reached are exactly the
@@ -64,13 +64,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .basins import (InitialConditions, LimitCycleLabeller, _labels_from, basin_fractions,
-                     slowest_decay_time)
-from .chain import AveragingValidityWarning, Chain
-from .design import DEFAULT_SCREEN, SCREEN_MODES
-from .axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
-from .forcing import HeavisideForcing, SignForcing
-from .resonant import locking_screen
+from ..simulation.basins import InitialConditions, basin_fractions, slowest_decay_time
+from ..simulation.labellers import LimitCycleLabeller, labels_from
+from ..model.chain import AveragingValidityWarning, Chain
+from ..design.search import DEFAULT_SCREEN, SCREEN_MODES
+from ..averaging.axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
+from ..model.forcing import HeavisideForcing, SignForcing
+from ..resonance.screen import locking_screen
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 
 #: A frequency ratio within this relative distance of a harmonic (see
@@ -94,7 +94,7 @@ DRIFT = 0.1
 #: Relative spread of the probe initial conditions around a limit cycle (tiny-basin test).
 PROBE_SPREAD = 0.05
 REASONS = ("tiny basin", "near resonance", "slow transient", "amplitude off", "unexplained")
-#: Defaults of :func:`saf_core.basins.basin_fractions` that the classification needs.
+#: Defaults of :func:`saf_core.simulation.basins.basin_fractions` that the classification needs.
 _SETTLE_DEFAULTS = {"window": 1.0, "settle_checks": 3, "t_max": 40.0}
 
 
@@ -137,7 +137,7 @@ def _off_prediction(ch: Chain, forcing, bf, amp_rtol: float, freq_rtol: float,
     most ``other_factor`` times its forced response), with ``|A_k/A_k* - 1| >
     amp_rtol``: the mask and each run's ratio ``A_k/A_k*`` (NaN outside the mask)."""
     labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
-    k = _labels_from(bf.amplitudes, bf.frequency, labeller._A_star, labeller._levels,
+    k = labels_from(bf.amplitudes, bf.frequency, labeller._A_star, labeller._levels,
                      ch.omega, math.inf, freq_rtol, other_factor)
     ratio = np.full(k.size, np.nan)
     on = k > 0
@@ -197,7 +197,7 @@ def _label0_reasons(ch, forcing, bf, off, options, settings, limit, near) -> set
 class MapCellStudy:
     """Basin study of one map cell plus its classification against the prediction.
 
-    ``options`` go to :func:`saf_core.basins.basin_fractions` (single-threaded inside
+    ``options`` go to :func:`saf_core.simulation.basins.basin_fractions` (single-threaded inside
     a sweep); ``probe_ics`` initial conditions near each predicted-stable but
     unreached limit cycle decide between "tiny basin" and a cycle that does not
     attract in simulation.
@@ -205,7 +205,7 @@ class MapCellStudy:
     Examples
     --------
     >>> import saf_core as saf
-    >>> from saf_core.simulated_maps import MapCellStudy
+    >>> from saf_core.studies.simulated_maps import MapCellStudy
     >>> ch = saf.design_for_q([1.0, 1.5], beta=0.02)
     >>> row = MapCellStudy(n_ics=6)(ch, saf.SignForcing(0.02))
     >>> row["predicted"], row["code"]
@@ -433,7 +433,7 @@ def coarse_map(plane: str):
 
     Examples
     --------
-    >>> from saf_core.simulated_maps import coarse_map
+    >>> from saf_core.studies.simulated_maps import coarse_map
     >>> frame, settings = coarse_map("sign")          # doctest: +SKIP
     """
     from concurrent.futures import ThreadPoolExecutor
@@ -534,8 +534,8 @@ def _code_version() -> str:
         edited = run("diff", "--quiet", "HEAD", "--", ".").returncode != 0
         return f"saf_core at commit {commit.stdout.strip()}" + (" + edits" if edited else "")
     except (OSError, subprocess.SubprocessError):
-        from .sweeps import _saf_version
-        return "saf_core " + _saf_version()
+        from .sweeps import saf_version
+        return "saf_core " + saf_version()
 
 
 def read_map(store):
@@ -607,11 +607,11 @@ def prediction_boundaries(settings: MapSettings, n: int = 200) -> dict:
     ``q2 = 0.5`` and ``q2 = 0.5 q1``.  Heaviside forcing, eqs. 13-14: mode 2 at
     ``q~4 = pi/arccos(-delta^_2)`` and mode 4 at ``q~2 = pi/arccos(-delta^_4)``, with
     ``delta^`` the root of eq. 18 for that mode's ``q~``
-    (:func:`saf_core.axial.heaviside_delta_hat`).
+    (:func:`saf_core.averaging.axial.heaviside_delta_hat`).
 
     Examples
     --------
-    >>> from saf_core.simulated_maps import MapSettings, prediction_boundaries
+    >>> from saf_core.studies.simulated_maps import MapSettings, prediction_boundaries
     >>> curves = prediction_boundaries(MapSettings.for_plane("heaviside"), n=3)
     >>> [round(float(v), 3) for v in curves[2][0][1]]
     [1.001, 1.708, 2.0]

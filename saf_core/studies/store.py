@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import ArgumentTypeError
+from .._util.validation import ArgumentTypeError
 
 try:  # POSIX only; elsewhere stores are not locked
     import fcntl

@@ -23,17 +23,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .basins import basin_fractions
-from .design import design_for_q, design_for_q_tilde
-from .critical import stability_code
-from .forcing import HeavisideForcing, SignForcing
+from ..simulation.basins import basin_fractions
+from ..design.targets import design_for_q, design_for_q_tilde
+from ..resonance.screen import stability_code
+from ..model.forcing import HeavisideForcing, SignForcing
 
-from ._executor import executor_for
-from ._store import (StoreError, StoreLock, identity_differences, jsonable,
+from .._util.executor import executor_for
+from .store import (StoreError, StoreLock, identity_differences, jsonable,
                      read_store_with_identity, remove_stale_temporaries, store_path, write_store)
 # A sweep's results are read back with ``read_store``: part of this module's public API.
-from ._store import read_store  # noqa: F401
-from ._validation import (ArgumentTypeError, as_bool, as_finite_scalar, as_int,
+from .store import read_store  # noqa: F401
+from .._util.validation import (ArgumentTypeError, as_bool, as_finite_scalar, as_int,
                           as_positive_scalar, as_positive_vector, as_seed)
 
 #: Result columns every sweep row has; point names must differ from them.
@@ -64,11 +64,11 @@ def _design_options(options, design):
 class ChainFromQ:
     """Build ``(design_for_q(point, beta), SignForcing(eps))`` for a point ``(q1, .., q_{n-1})``.
 
-    ``design`` holds extra keyword arguments of :func:`saf_core.design.design_for_q`.
+    ``design`` holds extra keyword arguments of :func:`saf_core.design.targets.design_for_q`.
 
     Examples
     --------
-    >>> from saf_core.sweeps import ChainFromQ
+    >>> from saf_core.studies.sweeps import ChainFromQ
     >>> ch, forcing = ChainFromQ(beta=0.02, eps=0.02)((0.5,))
     >>> round(float(ch.q[0]), 10), forcing.eps
     (0.5, 0.02)
@@ -146,7 +146,7 @@ class ChainFromQTilde:
 class BasinStudy:
     """Per-point basin study: stability code, fractions and standard errors per label.
 
-    Keyword arguments of :func:`saf_core.basins.basin_fractions` go in ``options``;
+    Keyword arguments of :func:`saf_core.simulation.basins.basin_fractions` go in ``options``;
     inside a sweep each point runs single-threaded (the sweep spreads the points).
     """
 
@@ -234,7 +234,7 @@ def describe(obj) -> dict:
     return desc
 
 
-def _saf_version() -> str:
+def saf_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -246,7 +246,7 @@ def _saf_version() -> str:
 def sweep_identity(build, study, names) -> dict:
     """What a sweep store records about the computation that filled it."""
     return jsonable({"build": describe(build), "study": describe(study),
-                     "names": list(names), "saf_core": _saf_version()})
+                     "names": list(names), "saf_core": saf_version()})
 
 
 #: Largest worker count accepted (processes are real; more than this is a typo).
@@ -324,7 +324,7 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
         the executor (nor on BLAS thread settings).
     store : str or path or None
         ``.parquet``/``.pq`` or ``.csv`` file in an existing, writable folder; see
-        :mod:`saf_core._store` for the format.  It records the settings (builder and
+        :mod:`saf_core.studies.store` for the format.  It records the settings (builder and
         study with their parameters, names, saf_core version); a store made with
         other settings is refused, naming what differs.  Points already in it are not
         recomputed; it is rewritten atomically after each finished point and locked
@@ -348,7 +348,7 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     Examples
     --------
     >>> from concurrent.futures import ThreadPoolExecutor
-    >>> from saf_core.sweeps import sweep, ChainFromQ, CodeStudy
+    >>> from saf_core.studies.sweeps import sweep, ChainFromQ, CodeStudy
     >>> with ThreadPoolExecutor(1) as pool:
     ...     df = sweep([(0.3,), (1.0,), (3.0,)], ChainFromQ(), CodeStudy(), executor=pool,
     ...                store=None, progress=False)

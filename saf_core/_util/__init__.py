@@ -1,0 +1,1 @@
+"""Lowest layer: argument validation, the disk cache of results, the executor set-up."""

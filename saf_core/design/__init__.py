@@ -1,0 +1,1 @@
+"""Inverse design: a chain for prescribed q or q~ values."""

@@ -1,0 +1,1 @@
+"""The model: chain, forcing, modal data and the checks of both."""

@@ -1,0 +1,1 @@
+"""Resonant slow flow of near-commensurate mode pairs, locked states and the near-resonance screen."""

@@ -1,0 +1,1 @@
+"""Exact simulation of the switched system, and basins of attraction."""

@@ -1,0 +1,1 @@
+"""Studies over many chains: sweeps, their stores, simulated maps."""
