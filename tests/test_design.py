@@ -14,7 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import saf_core as saf
-from saf_core import design
+from saf_core.design import search as design_search
+from saf_core.design import targets as design_targets
 from saf_core.design.kernel import modal_log_derivatives as _modal_log_derivatives
 from saf_core.resonance.screen import locking_screen
 
@@ -140,7 +141,7 @@ def test_paper_q_tilde_points_are_reached(q2, q4):
     assert ch.n == 4
     np.testing.assert_allclose(qt[[1, 3]], [q2, q4], rtol=RTOL, atol=0)
     # Modes 1 and 3 must not self-excite (trivial solution stable in them, Table 3).
-    assert qt[0] <= saf.design.targets.DEFAULT_FREE_MAX and qt[2] <= saf.design.targets.DEFAULT_FREE_MAX
+    assert qt[0] <= design_targets.DEFAULT_FREE_MAX and qt[2] <= design_targets.DEFAULT_FREE_MAX
     assert_admissible(ch, saf.HeavisideForcing(EPS, 0.03))
 
 
@@ -307,7 +308,7 @@ def passes_margin(omegas, tol, harmonics):
                                                (4, 0.15, "all"), (4, 0.2, "odd"),
                                                (5, 0.1, "all")])
 def test_margin_witness_is_a_chain_that_keeps_the_margin(n, tol, harmonics):
-    x = design._margin_witness(n, tol, harmonics)
+    x = design_search._margin_witness(n, tol, harmonics)
     assert x is not None and np.all(np.isfinite(x)) and x[0] == 0
     assert np.all(np.diff(x) > 0) and passes_margin(np.exp(x), tol, harmonics)
 
@@ -315,7 +316,7 @@ def test_margin_witness_is_a_chain_that_keeps_the_margin(n, tol, harmonics):
 @pytest.mark.parametrize("n, tol, harmonics", [(4, 0.2, "all"), (5, 0.15, "all"),
                                                (6, 0.2, "odd")])
 def test_no_margin_witness_and_no_random_chain_keeps_the_margin(n, tol, harmonics):
-    assert design._margin_witness(n, tol, harmonics) is None
+    assert design_search._margin_witness(n, tol, harmonics) is None
     rng = np.random.default_rng(0)
     # adjacent ratios over [1, 2.6]: beyond that every ratio is already too close to an integer
     steps = rng.uniform(0.0, math.log(2.6), size=(20000, n - 1))
@@ -329,10 +330,10 @@ def test_a_skipped_margin_is_one_the_full_search_also_fails(monkeypatch):
     targets = [None, 1.6, None, 1.6]
     options = dict(eps=EPS, beta=BETA, resonance_tol=0.2, harmonics="all")
     with pytest.raises(saf.DesignError, match="frequency ratio that far"):
-        design.design_for_q_tilde.__wrapped__(targets, **options)
-    monkeypatch.setattr(design, "_margin_witness", lambda n, tol, harmonics: np.full(n, np.nan))
+        design_targets.design_for_q_tilde.__wrapped__(targets, **options)
+    monkeypatch.setattr(design_search, "_margin_witness", lambda n, tol, harmonics: np.full(n, np.nan))
     with pytest.raises(saf.DesignError) as searched:
-        design.design_for_q_tilde.__wrapped__(targets, **options)
+        design_targets.design_for_q_tilde.__wrapped__(targets, **options)
     assert "frequency ratio that far" not in str(searched.value)
 
 
