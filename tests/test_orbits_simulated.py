@@ -1,0 +1,73 @@
+"""Exact stability statements confirmed by long runs of the exact simulator: both sides
+of an exact threshold, and what happens beyond it (the torus question of issue #18)."""
+import numpy as np
+
+import saf_core as saf
+
+SIGN = saf.SignForcing(0.02)
+#: design_for_q([2.0247], beta) (same chain for every beta): exact threshold beta* = 0.0200
+AT_THRESHOLD = dict(masses=[1.0, 0.05685232], stiffnesses=[1.0, 0.28612391])
+#: design_for_q([2.0297], beta=0.02): q* + 0.005 at beta = 0.02
+BEYOND = dict(masses=[1.0, 0.056716384048753565], stiffnesses=[1.0, 0.2855300748814055])
+
+
+def _section_deviation(orbit, periods, kick=1e-4):
+    """Relative distance from the orbit's start at every return to its section, for a
+    run started on the orbit with mode 2 displaced by ``kick`` of its A2*."""
+    ch, f = orbit.chain, orbit.forcing
+    y, yd = ch.to_modal(orbit.x0, orbit.v0)
+    y = y.copy()
+    y[1] += kick * saf.axial_amplitudes(ch, f)[1]
+    x, v = ch.from_modal(y, yd)
+    res = saf.simulate(ch, f, x, v, (0.0, periods * orbit.period))
+    z0 = np.concatenate([orbit.x0, orbit.v0])
+    # the returns: every second switch (those into v_n > 0, near z0, not -z0)
+    best = None
+    for parity in (0, 1):
+        X, V = res.state_at(res.t_switch[parity::2])
+        d = np.linalg.norm(np.vstack([X, V]).T - z0, axis=1) / np.linalg.norm(z0)
+        if best is None or d[0] < best[0]:
+            best = d
+    return best, res
+
+
+def _rate(d):
+    """Growth rate per return of a geometric sequence (fit on its logarithm)."""
+    k = np.arange(d.size)
+    return np.polyfit(k, np.log(d), 1)[0]
+
+
+def test_perturbed_runs_confirm_the_exact_threshold():
+    """beta* = 0.0200 for this chain (q = 2.0247): at beta = 0.021 a perturbation of the
+    mode-1 cycle decays, at 0.019 it grows, each at the rate log max|mu| per period."""
+    for beta, stable in ((0.021, True), (0.019, False)):
+        ch = saf.Chain(beta=beta, **AT_THRESHOLD)
+        orbit = saf.periodic_orbit(ch, SIGN, 1)
+        assert orbit.stable is stable
+        d, _ = _section_deviation(orbit, 3000)
+        rate = _rate(d[200:])          # past the transient of the strongly damped multiplier
+        assert bool(rate < 0) == stable
+        assert abs(rate / np.log(orbit.max_multiplier) - 1) < 0.05
+
+
+def test_beyond_the_torus_threshold_the_run_leaves_for_mode_2():
+    """At q* + 0.005 (beta = 0.02) the complex pair has crossed (|mu| = 1.00087).  A
+    supercritical torus would hold the run at a small mixed-mode amplitude of order
+    sqrt(q - q*); instead the deviation grows at the multipliers' rate through three
+    decades without saturating and the run settles on the mode-2 cycle: the torus
+    bifurcation is subcritical and no stable quasi-periodic motion is born (measured the
+    same at q* + 0.0025, 0.01, 0.02, 0.04)."""
+    ch = saf.Chain(beta=0.02, **BEYOND)
+    orbit = saf.periodic_orbit(ch, SIGN, 1)
+    assert not orbit.stable
+    lead = orbit.multipliers[0]
+    assert abs(lead.imag) > 0.1 and abs(orbit.max_multiplier - 1.00087) < 1e-5
+    d, res = _section_deviation(orbit, 12000)
+    grow = d[: np.argmax(d > 1e-2)]
+    assert grow.size > 4000 and grow[-1] / grow[0] > 30
+    assert abs(_rate(grow[500:]) / np.log(orbit.max_multiplier) - 1) < 0.05
+    A = saf.modal_amplitudes((res.x[:, -1:], res.v[:, -1:]), ch)[:, 0]
+    A_star = saf.axial_amplitudes(ch, SIGN)
+    mode2 = saf.periodic_orbit(ch, SIGN, 2)
+    assert mode2.stable
+    assert abs(A[1] / A_star[1] - 1) < 0.02 and A[0] / A_star[0] < 0.02
