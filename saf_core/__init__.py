@@ -76,9 +76,9 @@ from .studies.simulated_maps import MapCellStudy, MapSettings, read_map, simulat
 
 __all__ += ["MapCellStudy", "MapSettings", "read_map", "simulated_map"]
 from .orbits import (NoOrbitError, OrbitBranch, PeriodicOrbit, PeriodicOrbits, StabilityChange,
-                     continue_orbit, exact_stability_code, exact_threshold, periodic_orbit,
-                     periodic_orbits)
+                     continue_orbit, exact_stability_code, exact_stability_map, exact_threshold,
+                     periodic_orbit, periodic_orbits)
 
 __all__ += ["NoOrbitError", "OrbitBranch", "PeriodicOrbit", "PeriodicOrbits", "StabilityChange",
-            "continue_orbit", "exact_stability_code", "exact_threshold", "periodic_orbit",
-            "periodic_orbits"]
+            "continue_orbit", "exact_stability_code", "exact_stability_map", "exact_threshold",
+            "periodic_orbit", "periodic_orbits"]

@@ -7,6 +7,7 @@ Subcommands::
     saf design --q-tilde - 1.55 - 1.55 --eps 0.05 --beta 0.02      (- = free entry)
     saf basins --q 1.14 1.19 --beta 0.02 --eps 0.02 --n-ics 200
     saf sweep  --axis 0.1 3 4 --axis 0.1 3 4 --beta 0.02 --n-ics 100 --out results.parquet
+    saf orbit  --q 1.067 0.422 --beta 0.02      (exact cycles and Floquet multipliers)
 
 A chain is given either physically (``--masses``/``--stiffnesses``) or by its modal
 ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed with
@@ -260,6 +261,41 @@ def cmd_sweep(args, out):
     return 0
 
 
+def cmd_orbit(args, out):
+    import pandas as pd
+
+    import saf_core as saf
+
+    forcing = _make_forcing(args)
+    ch = _make_chain(args, forcing)
+    found = saf.periodic_orbits(ch, forcing)
+    _print_chain(ch, out)
+    print(f"forcing: {forcing}", file=out)
+    A_star = saf.axial_amplitudes(ch, forcing)
+    rows = []
+    for mode in range(1, ch.n + 1):
+        orbits = found.by_mode(mode)
+        if not orbits:
+            rows.append({"mode": mode, "cycle": "none"})
+        for o in orbits:
+            mu = o.multipliers
+            rows.append({"mode": mode, "cycle": "stable" if o.stable else "unstable",
+                         "period": o.period,
+                         "period/(2pi/omega_k)": o.period * ch.omega[mode - 1] / (2 * np.pi),
+                         "switches": o.n_switches, "max|mu|": o.max_multiplier,
+                         "leading": saf.orbits.floquet.crossing_kind(mu),
+                         "A_k/A_k*": o.amplitudes[mode - 1] / A_star[mode - 1],
+                         "grazing_margin": o.grazing_margin})
+    print("exact periodic orbits (Floquet multipliers from saltation matrices):", file=out)
+    print(pd.DataFrame(rows).to_string(index=False, na_rep="",
+                                       float_format=lambda v: f"{v:.6g}"), file=out)
+    for mode, why in found.reasons.items():
+        print(f"mode {mode}: {why}", file=out)
+    print(f"exact stability code: {saf.exact_stability_code(ch, forcing)} "
+          f"(averaged, Tables 1-3: {saf.stability_code(ch, forcing)}; N = no cycle)", file=out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="saf", description="Spring-mass chains under discontinuous tip forcing "
@@ -270,6 +306,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_chain(p)
     _add_forcing(p)
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("orbit", help="exact limit cycles of every mode and their Floquet "
+                       "multipliers")
+    _add_chain(p)
+    _add_forcing(p)
+    p.set_defaults(func=cmd_orbit)
 
     p = sub.add_parser("design", help="a chain for given q (sign) or q~ (Heaviside) values")
     _add_chain(p, physical=False)

@@ -17,7 +17,9 @@ from .orbit import (NO_CYCLE, NoOrbitError, PeriodicOrbit, PeriodicOrbits, exact
                     periodic_orbit, periodic_orbits)
 
 from .continuation import OrbitBranch, StabilityChange, continue_orbit, exact_threshold
+from .maps import exact_stability_map
 
 __all__ = ["NO_CYCLE", "NoOrbitError", "PeriodicOrbit", "PeriodicOrbits",
            "exact_stability_code", "periodic_orbit", "periodic_orbits",
-           "OrbitBranch", "StabilityChange", "continue_orbit", "exact_threshold"]
+           "OrbitBranch", "StabilityChange", "continue_orbit", "exact_threshold",
+           "exact_stability_map"]

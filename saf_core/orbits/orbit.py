@@ -249,16 +249,21 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
     no two-switch cycle is admissible."""
     lo, hi = _window(chain, mode)
     roots = relay.half_period_roots(flow, lo, hi)
+    target = np.pi / chain.omega[mode - 1]
+    # nearest first: without `every` the first admissible root is the one returned
+    roots = np.array(sorted(roots, key=lambda h: abs(np.log(h / target))))
     found, reasons, rejected = [], [], []
     for h in roots:
         cand = relay.symmetric_candidate(flow, h)
-        checks = _check(flow, *cand)
-        if all(ch.admissible for ch in checks):
+        # the second half is the first with every sign flipped: one check serves both
+        first = _check(flow, cand[0][:1], cand[1][:1], cand[2][:1])
+        checks = first * 2
+        if first[0].admissible:
             found.append(_build(chain, forcing, flow, mode, *cand, checks, "closed form"))
+            if not every:
+                break
         else:
             rejected.append((h, cand, checks))
-    target = np.pi / chain.omega[mode - 1]
-    rejected.sort(key=lambda item: abs(np.log(item[0] / target)))
     for h, cand, checks in rejected:
         extra = sum(len(ch.crossings) for ch in checks)
         if (every or not found) and not any(ch.undecided for ch in checks) \

@@ -126,8 +126,9 @@ def heaviside_start(flow, chain, forcing, mode: int, amplitude: float):
 
 def start_from_run(flow, chain, forcing, z_start, period_guess: float, periods: int = 60):
     """Switch states and durations of the last period of a simulated run from
-    ``z_start`` (the smallest even number of switches whose time span is closest to
-    ``period_guess`` and whose end state is closest to its start)."""
+    ``z_start``: the smallest even number of switches after which the run's state
+    returns (within a decade of the best return), so that a cycle is never taken for a repetition of
+    a shorter one; the caller checks the period against the mode's."""
     from ..simulate import simulate
 
     n = chain.n
@@ -136,18 +137,18 @@ def start_from_run(flow, chain, forcing, z_start, period_guess: float, periods: 
     ts = res.t_switch
     if ts.size < 8:
         raise ShootingError("the simulated run switched fewer than 8 times")
-    best = None
+    x_b, v_b = res.state_at([ts[-1]])
+    z_b = np.concatenate([x_b[:, 0], v_b[:, 0]])
+    errors = {}
     for N in range(2, min(ts.size // 2, 40), 2):
-        span = ts[-1] - ts[-1 - N]
-        if abs(span / period_guess - 1) > 0.3:
-            continue
         x_a, v_a = res.state_at([ts[-1 - N]])
-        x_b, v_b = res.state_at([ts[-1]])
-        err = np.linalg.norm(np.concatenate([x_a - x_b, v_a - v_b]))
-        if best is None or err < best[0]:
-            best = (err, N)
-    if best is None:
-        raise ShootingError("no period of the simulated run matches the expected period")
+        errors[N] = np.linalg.norm(np.concatenate([x_a[:, 0], v_a[:, 0]]) - z_b) / np.linalg.norm(z_b)
+    if not errors or min(errors.values()) > 1e-2:
+        raise ShootingError("the simulated run did not settle on a cycle")
+    # the shortest return within a decade of the best (a run still settling returns
+    # only approximately; a repetition of a shorter cycle returns as well as it)
+    good = max(10 * min(errors.values()), 1e-6)
+    best = (None, min(N for N, e in errors.items() if e <= good))
     N = best[1]
     times = ts[-1 - N:]
     x, v = res.state_at(times[:-1])
