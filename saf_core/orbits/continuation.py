@@ -35,7 +35,7 @@ from .._model_checks import check_chain_forcing
 from .._validation import as_finite_scalar, as_int, as_positive_scalar
 from ..chain import Chain
 from ..forcing import HeavisideForcing, SignForcing
-from . import floquet, shooting
+from . import floquet, relay, shooting
 from ._flow import Flow
 from .orbit import NoOrbitError, PeriodicOrbit, _build, _check, _check_mode, periodic_orbit
 
@@ -44,6 +44,8 @@ MAX_MULTIPLIER_JUMP = 0.05
 #: Default tolerance (absolute, in the parameter) of located stability changes.
 THRESHOLD_TOL = 1e-8
 DEFAULT_POINTS = 50
+#: Relative window around the previous half period searched for the next closed-form root.
+WARM_WINDOW = 0.05
 
 
 class _Inadmissible(Exception):
@@ -180,6 +182,16 @@ def family(chain: Chain, forcing, parameter: str, design: dict | None = None):
 def _warm(chain, forcing, mode, prev: PeriodicOrbit) -> PeriodicOrbit:
     """The orbit at ``(chain, forcing)`` by Newton from ``prev``'s switch sequence."""
     flow = Flow.of(chain, forcing)
+    if prev.method == "closed form":
+        h = prev._taus[0]
+        near = relay.half_period_brackets(flow, h * (1 - WARM_WINDOW), h * (1 + WARM_WINDOW))
+        if near:
+            a, b = min(near, key=lambda ab: abs(ab[0] + ab[1] - 2 * h))
+            cand = relay.symmetric_candidate(flow, relay.refine_half_period(flow, a, b))
+            first = _check(flow, cand[0][:1], cand[1][:1], cand[2][:1])
+            if not first[0].admissible:
+                raise _Inadmissible()
+            return _build(chain, forcing, flow, mode, *cand, first * 2, "closed form")
     states = np.array(prev._states)
     if isinstance(forcing, SignForcing) and prev.forcing.eps != forcing.eps:
         states = states * (forcing.eps / prev.forcing.eps)       # relay homogeneity

@@ -248,12 +248,13 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
     a cycle with more switches (at most :data:`MAX_SWITCHES`) when ``every`` is set or
     no two-switch cycle is admissible."""
     lo, hi = _window(chain, mode)
-    roots = relay.half_period_roots(flow, lo, hi)
+    brackets = relay.half_period_brackets(flow, lo, hi)
     target = np.pi / chain.omega[mode - 1]
     # nearest first: without `every` the first admissible root is the one returned
-    roots = np.array(sorted(roots, key=lambda h: abs(np.log(h / target))))
+    brackets.sort(key=lambda ab: abs(np.log((ab[0] + ab[1]) / (2 * target))))
     found, reasons, rejected = [], [], []
-    for h in roots:
+    for a, b in brackets:
+        h = relay.refine_half_period(flow, a, b)
         cand = relay.symmetric_candidate(flow, h)
         # the second half is the first with every sign flipped: one check serves both
         first = _check(flow, cand[0][:1], cand[1][:1], cand[2][:1])
@@ -282,7 +283,7 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
                       f" (more than {MAX_SWITCHES} switches: not refined)")
                    + ", and no cycle with those extra switches was found")
         reasons.append(f"h = {h:.6g}: {why}")
-    if not roots.size:
+    if not brackets:
         reasons.append(f"v_n(z0(h)) has no root for the half period h in "
                        f"[{lo:.6g}, {hi:.6g}] (no symmetric two-switch candidate)")
     return found, reasons

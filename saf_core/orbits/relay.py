@@ -31,6 +31,8 @@ amplitude ``A* = 4 eps Phi_nk / (pi beta omega_k^3)``), not in ``eps``.
 """
 from __future__ import annotations
 
+import cmath
+
 import numpy as np
 from scipy import optimize
 
@@ -60,33 +62,57 @@ def half_period_function(flow):
     return F, z0
 
 
+_POLE_OFFSETS = np.linspace(-POLE_SPAN, POLE_SPAN, POLE_SAMPLES)
+
+
 def _grid(flow, lo: float, hi: float) -> np.ndarray:
+    """Uniform samples of ``(lo, hi)`` plus dense ones around every near-singularity
+    ``h = (2k+1) pi / Im(mu_j)`` of ``tanh(mu_j h / 2)``, over ``POLE_SPAN`` widths
+    ``2 |Re mu_j| h / Im mu_j``."""
+    mu = flow.system.mu[1]
+    mu = mu[mu.imag > 0]
+    wd, decay = mu.imag, -mu.real
+    k_hi = int(np.ceil((hi * wd.max() / np.pi - 1) / 2))
+    k = np.arange(k_hi + 1)
+    hp = ((2 * k[None, :] + 1) * np.pi / wd[:, None]).ravel()
+    width = np.maximum(2 * np.repeat(decay / wd, k.size) * hp, 1e-12 * hp)
+    near = (hp + POLE_SPAN * width > lo) & (hp - POLE_SPAN * width < hi)
+    pts = (hp[near, None] + width[near, None] * _POLE_OFFSETS[None, :]).ravel()
+    pts = pts[(pts > lo) & (pts < hi)]
+    return np.unique(np.concatenate([np.linspace(lo, hi, WINDOW_SAMPLES + 1), pts]))
+
+
+def half_period_brackets(flow, lo: float, hi: float) -> list:
+    """Intervals ``(a, b)`` inside ``(lo, hi)`` where ``F`` changes sign, each holding
+    one root on the sampling grid (refine with :func:`refine_half_period`)."""
+    F, _ = half_period_function(flow)
+    h = _grid(flow, lo, hi)
+    v = F(h)
+    out = [(float(h[i]), float(h[i + 1]))
+           for i in np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)]
+    return out + [(float(x), float(x)) for x in h[v == 0.0]]
+
+
+def refine_half_period(flow, a: float, b: float) -> float:
+    """The root of ``F`` in ``[a, b]`` by Brent's method on a scalar closed form."""
+    if a == b:
+        return a
     s = flow.system
-    mu = s.mu[1]
-    parts = [np.linspace(lo, hi, WINDOW_SAMPLES + 1)]
-    for m_j in mu[mu.imag > 0]:
-        wd, decay = m_j.imag, -m_j.real
-        k_lo = max(0, int(np.floor((lo * wd / np.pi - 1) / 2)))
-        k_hi = int(np.ceil((hi * wd / np.pi - 1) / 2))
-        for k in range(k_lo, k_hi + 1):
-            hp = (2 * k + 1) * np.pi / wd
-            width = max(2 * decay * hp / wd, 1e-12 * hp)
-            pts = hp + width * np.linspace(-POLE_SPAN, POLE_SPAN, POLE_SAMPLES)
-            parts.append(pts[(pts > lo) & (pts < hi)])
-    return np.unique(np.concatenate(parts))
+    c = s.Vinv[1] @ s.Xeq[1]
+    coef = [complex(v) for v in (s.gvec @ s.V[1]) * c]
+    half_mu = [complex(m) / 2 for m in s.mu[1]]
+    terms = list(zip(coef, half_mu))
+
+    def F(h):
+        return sum(a_j * cmath.tanh(m_j * h) for a_j, m_j in terms).real
+
+    return optimize.brentq(F, a, b, xtol=1e-15 * a, rtol=1e-15, maxiter=200)
 
 
 def half_period_roots(flow, lo: float, hi: float) -> np.ndarray:
     """Every half period ``h`` in ``(lo, hi)`` where ``F`` changes sign (refined)."""
-    F, _ = half_period_function(flow)
-    h = _grid(flow, lo, hi)
-    v = F(h)
-    roots = []
-    for i in np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0):
-        roots.append(optimize.brentq(F, h[i], h[i + 1], xtol=1e-15 * h[i], rtol=1e-15,
-                                     maxiter=200))
-    roots += [float(x) for x in h[v == 0.0]]
-    return np.array(sorted(roots))
+    return np.array(sorted(refine_half_period(flow, a, b)
+                           for a, b in half_period_brackets(flow, lo, hi)))
 
 
 def symmetric_candidate(flow, h: float):
