@@ -71,3 +71,33 @@ def test_beyond_the_torus_threshold_the_run_leaves_for_mode_2():
     mode2 = saf.periodic_orbit(ch, SIGN, 2)
     assert mode2.stable
     assert abs(A[1] / A_star[1] - 1) < 0.02 and A[0] / A_star[0] < 0.02
+
+
+#: the chain of cell (q1, q2) = (2.15, 0.65) of book/data/maps_sign.parquet
+CELL = dict(masses=[1.0, 0.43882532977130567, 0.02702032998304609],
+            stiffnesses=[1.0, 3.276062704585433, 0.2604014798738947])
+
+
+def test_three_dof_cell_holds_a_mixed_mode_attractor():
+    """In map cell (2.15, 0.65) the exact mode-1 cycle is unstable through a complex pair
+    (|mu| = 1.268; omega2 + omega3 = 8.0 omega1, a combination resonance); a run started
+    on it with 1e-3 of A* in modes 2 and 3 does not return and does not leave for another
+    cycle: it settles within 20 slowest decay times on a steady mixed-mode motion with
+    A2/A2* ~ 0.27, A3/A3* ~ 0.18 beside A1/A1* ~ 0.97, unchanged to 100 decay times."""
+    ch = saf.Chain(beta=0.02, **CELL)
+    orbit = saf.periodic_orbit(ch, SIGN, 1)
+    assert orbit.max_multiplier > 1.2 and abs(orbit.multipliers[0].imag) > 0.5
+    w = ch.omega
+    assert abs((w[1] + w[2]) / w[0] - 8) < 0.01
+    A_star = saf.axial_amplitudes(ch, SIGN)
+    y, yd = ch.to_modal(orbit.x0, orbit.v0)
+    y = y + np.array([0.0, 1e-3, 1e-3]) * A_star
+    x, v = ch.from_modal(y, yd)
+    td = 1 / ch.decay_rates.min()
+    t = np.linspace(0.0, 100 * td, 2001)
+    res = saf.simulate(ch, SIGN, x, v, (0.0, t[-1]), t_eval=t)
+    A = saf.modal_amplitudes(res, ch) / A_star[:, None]
+    windows = [A[:, i - 100:i].max(axis=1) for i in (400, 1200, 2000)]   # t = 20, 60, 100 td
+    for peak in windows:
+        assert 0.2 < peak[1] < 0.35 and 0.12 < peak[2] < 0.25 and 0.9 < peak[0] < 1.0
+    assert np.ptp([p[1] for p in windows]) < 0.05

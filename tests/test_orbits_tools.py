@@ -77,3 +77,17 @@ def test_cli_orbit_bad_arguments_exit_2_with_one_line(argv, match, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and match in err and err.startswith("saf orbit: error")
     assert out.getvalue() == ""
+
+
+def test_exact_map_heaviside_plane():
+    """A cell of the Heaviside map's plane (4 DOF, q~1, q~3 < 1): modes 1 and 3 have no
+    cycle at all (N), where Table 3's code says U."""
+    ch = saf.Chain([1.0, 5.91668854802749, 0.5181114276130525, 0.0801072588332029],
+                   [6.2692263358673115, 10.841046391300095, 2.32074561670483,
+                    1.5029864410481144], beta=0.02)
+    m = saf.exact_stability_map([1.35], [1.1166666666666667], plane="heaviside", eps=0.05,
+                                x0=0.03, chains=[[ch]])
+    cell = m.at(1.35, 1.1166666666666667)
+    assert m.names == ("q_tilde2", "q_tilde4")
+    assert cell["code"] == "NSNS" and cell["averaged"] == "USUS"
+    assert cell["switches2"] == cell["switches4"] == 2
