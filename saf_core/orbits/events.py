@@ -100,7 +100,7 @@ def check_segment(c, mu, geq, T: float, side: int) -> SegmentCheck:
             x = xn
         if 0.0 < x < T:
             clearance = min(clearance, s * float(_g(c, mu, geq, x)))
-    bad = ([float(t[j]) for j in range(1, m) if G[j] <= 0.0])
+    bad = t[1:m][G[1:m] <= 0.0].tolist()
     if d0 <= 0 or dT <= 0:
         return SegmentCheck(False, tuple(bad), d0, dT, clearance, g_max, dg_max)
     if bad:

@@ -202,15 +202,15 @@ def _build(chain, forcing, flow, mode, states, taus, regions, checks, method):
     times = np.concatenate([[0.0], np.cumsum(taus)[:-1]])
     n = chain.n
     stable = bool(np.all(np.abs(mu) < 1))
-    for a in (np.array(states), np.array(taus), times, mu, M):
-        a.flags.writeable = False
+    Z, tau = np.array(states), np.array(taus)
+    x0, v0 = Z[0, :n].copy(), Z[0, n:].copy()
+    for a in (Z, tau, times, mu, M, x0, v0):
+        a.flags.writeable = False          # a frozen result: its arrays cannot change
     return PeriodicOrbit(
         chain=chain, forcing=forcing, mode=mode, period=float(np.sum(taus)),
-        x0=states[0][:n].copy(), v0=states[0][n:].copy(), switch_times=times,
-        multipliers=mu, trivial_multiplier=trivial, stable=stable,
-        n_switches=len(taus), grazing_margin=events.grazing_margin(checks), monodromy=M,
-        method=method, _states=np.array(states), _taus=np.array(taus),
-        _regions=tuple(regions))
+        x0=x0, v0=v0, switch_times=times, multipliers=mu, trivial_multiplier=trivial,
+        stable=stable, n_switches=len(taus), grazing_margin=events.grazing_margin(checks),
+        monodromy=M, method=method, _states=Z, _taus=tau, _regions=tuple(regions))
 
 
 def _window(chain, mode):
