@@ -79,7 +79,7 @@ def _branch_row():
 
 
 def _map_row():
-    from saf_core.simulated_maps import cell_chain, read_map
+    from saf_core.studies.simulated_maps import cell_chain, read_map
 
     frame, settings = read_map(MAP)
     x, y = settings.axes

@@ -75,9 +75,10 @@ __all__ += ["BasinStudy", "CodeStudy", "ChainFromQ", "ChainFromQTilde", "read_st
 from .studies.simulated_maps import MapCellStudy, MapSettings, read_map, simulated_map
 
 __all__ += ["MapCellStudy", "MapSettings", "read_map", "simulated_map"]
-from .orbits import (NoOrbitError, OrbitBranch, PeriodicOrbit, PeriodicOrbits, StabilityChange,
-                     continue_orbit, exact_stability_code, exact_stability_map, exact_threshold,
-                     periodic_orbit, periodic_orbits)
+from .orbits.orbit import (NoOrbitError, PeriodicOrbit, PeriodicOrbits, exact_stability_code,
+                           periodic_orbit, periodic_orbits)
+from .orbits.continuation import OrbitBranch, StabilityChange, continue_orbit, exact_threshold
+from .orbits.maps import exact_stability_map
 
 __all__ += ["NoOrbitError", "OrbitBranch", "PeriodicOrbit", "PeriodicOrbits", "StabilityChange",
             "continue_orbit", "exact_stability_code", "exact_stability_map", "exact_threshold",

@@ -265,6 +265,7 @@ def cmd_orbit(args, out):
     import pandas as pd
 
     import saf_core as saf
+    from saf_core.orbits.floquet import crossing_kind
 
     forcing = _make_forcing(args)
     ch = _make_chain(args, forcing)
@@ -283,7 +284,7 @@ def cmd_orbit(args, out):
                          "period": o.period,
                          "period/(2pi/omega_k)": o.period * ch.omega[mode - 1] / (2 * np.pi),
                          "switches": o.n_switches, "max|mu|": o.max_multiplier,
-                         "leading": saf.orbits.floquet.crossing_kind(mu),
+                         "leading": crossing_kind(mu),
                          "A_k/A_k*": o.amplitudes[mode - 1] / A_star[mode - 1],
                          "grazing_margin": o.grazing_margin})
     print("exact periodic orbits (Floquet multipliers from saltation matrices):", file=out)

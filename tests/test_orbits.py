@@ -5,10 +5,10 @@ import pytest
 from scipy import optimize
 
 import saf_core as saf
-from saf_core._switched import switched_system
-from saf_core.axial import heaviside_delta_hat
+from saf_core.simulation.switched import switched_system
+from saf_core.averaging.axial import heaviside_delta_hat
 from saf_core.orbits import shooting
-from saf_core.orbits._flow import Flow
+from saf_core.orbits.flow import Flow
 from saf_core.orbits.floquet import poincare_jacobian
 
 SIGN = saf.SignForcing(0.02)

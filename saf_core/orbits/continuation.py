@@ -31,13 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from .._model_checks import check_chain_forcing
-from .._validation import as_finite_scalar, as_int, as_positive_scalar
-from ..chain import Chain
-from ..forcing import HeavisideForcing, SignForcing
+from ..model.checks import check_chain_forcing
+from .._util.validation import as_finite_scalar, as_int, as_positive_scalar
+from ..model.chain import Chain
+from ..model.forcing import HeavisideForcing, SignForcing
 from . import floquet, relay, shooting
-from ._flow import Flow
-from .orbit import NoOrbitError, PeriodicOrbit, _build, _check, _check_mode, periodic_orbit
+from .flow import Flow
+from .orbit import NoOrbitError, PeriodicOrbit, build_orbit, check_mode, check_segments, periodic_orbit
 
 #: Largest change of the leading |mu| accepted in one continuation step.
 MAX_MULTIPLIER_JUMP = 0.05
@@ -128,7 +128,7 @@ def _designed(chain, kind, parameter):
 def family(chain: Chain, forcing, parameter: str, design: dict | None = None):
     """``(p0, build)``: the parameter's value at ``(chain, forcing)`` and
     ``build(p) -> (chain, forcing)`` with the parameter set to ``p``."""
-    from ..design import design_for_q, design_for_q_tilde
+    from ..design.targets import design_for_q, design_for_q_tilde
 
     if not isinstance(parameter, str):
         raise TypeError(f"`parameter` must be a string, got {type(parameter).__name__}")
@@ -188,10 +188,10 @@ def _warm(chain, forcing, mode, prev: PeriodicOrbit) -> PeriodicOrbit:
         if near:
             a, b = min(near, key=lambda ab: abs(ab[0] + ab[1] - 2 * h))
             cand = relay.symmetric_candidate(flow, relay.refine_half_period(flow, a, b))
-            first = _check(flow, cand[0][:1], cand[1][:1], cand[2][:1])
+            first = check_segments(flow, cand[0][:1], cand[1][:1], cand[2][:1])
             if not first[0].admissible:
                 raise _Inadmissible()
-            return _build(chain, forcing, flow, mode, *cand, first * 2, "closed form")
+            return build_orbit(chain, forcing, flow, mode, *cand, first * 2, "closed form")
     states = np.array(prev._states)
     if isinstance(forcing, SignForcing) and prev.forcing.eps != forcing.eps:
         states = states * (forcing.eps / prev.forcing.eps)       # relay homogeneity
@@ -199,10 +199,10 @@ def _warm(chain, forcing, mode, prev: PeriodicOrbit) -> PeriodicOrbit:
         states = states * (forcing.x0 / prev.forcing.x0)         # x0 sets the scale
     regions = list(prev._regions)
     Z, tau, _ = shooting.solve(flow, list(states), list(prev._taus), regions)
-    checks = _check(flow, list(Z), list(tau), regions)
+    checks = check_segments(flow, list(Z), list(tau), regions)
     if not all(ch.admissible for ch in checks):
         raise _Inadmissible()
-    return _build(chain, forcing, flow, mode, list(Z), list(tau), regions, checks,
+    return build_orbit(chain, forcing, flow, mode, list(Z), list(tau), regions, checks,
                   prev.method if prev.n_switches == 2 else "shooting")
 
 
@@ -302,7 +302,7 @@ def continue_orbit(chain: Chain, forcing, mode: int = 1, *, parameter: str, to: 
     [(0.02, 'complex pair', False)]
     """
     check_chain_forcing(chain, forcing)
-    mode = _check_mode(chain, mode)
+    mode = check_mode(chain, mode)
     p0, build = family(chain, forcing, parameter, design)
     to = as_finite_scalar(to, "to")
     n_points = as_int(n_points, "n_points", minimum=1, maximum=1_000_000)
@@ -396,7 +396,7 @@ def exact_threshold(chain: Chain, forcing, mode: int = 1, *, parameter: str,
                             bracket=(2.0, 2.05)).value        # 2.0247
     """
     check_chain_forcing(chain, forcing)
-    mode = _check_mode(chain, mode)
+    mode = check_mode(chain, mode)
     tol = as_positive_scalar(tol, "tol")
     if (bracket is None) == (to is None):
         raise ValueError("give exactly one of `bracket` and `to`")

@@ -3,7 +3,7 @@
 A chain of segments is an orbit of the switched system only if every segment stays on
 its own side of the switching surface between its two switches.  On a segment of
 region ``r`` (side ``s = +1`` for ``g > 0``, ``-1`` for ``g < 0``) the switching function
-is the closed form ``g(t) = geq + Re(sum_j c_j e^{mu_j t})`` (:mod:`._flow`), with
+is the closed form ``g(t) = geq + Re(sum_j c_j e^{mu_j t})`` (:mod:`.flow`), with
 ``g(0) = g(T) = 0``.  We *prove* ``s g(t) > 0`` on ``(0, T)`` rather than look at a
 grid alone:
 

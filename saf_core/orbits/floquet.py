@@ -4,7 +4,7 @@ A periodic orbit of the switched chain is a closed chain of ``N`` segments: segm
 ``i`` runs in region ``r_i`` for a time ``tau_i`` from the switch state ``z_{i-1}`` to the
 switch state ``z_i`` (``z_N = z_0``), and the region flips at every switch.  A
 perturbation ``dz`` of the start propagates linearly along a segment by the segment's
-matrix exponential ``E_i = e^{A_{r_i} tau_i}`` (:mod:`._flow`).  At a switch the vector
+matrix exponential ``E_i = e^{A_{r_i} tau_i}`` (:mod:`.flow`).  At a switch the vector
 field jumps from ``f-`` to ``f+``; a perturbed trajectory reaches the surface
 ``g(z) = gvec.z + gconst = 0`` a time ``-gvec.dz/(gvec.f-)`` early or late, and during
 that time it moves with the wrong field.  To first order this is the *saltation matrix*

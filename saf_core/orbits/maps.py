@@ -17,11 +17,11 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from .._executor import executor_for
-from .._validation import as_choice, as_count, as_finite_scalar, as_positive_scalar, as_positive_vector
-from ..chain import AveragingValidityWarning, Chain
-from ..forcing import HeavisideForcing, SignForcing
-from ..maps import StabilityMap, stability_code_from_q, stability_code_from_q_tilde
+from .._util.executor import executor_for
+from .._util.validation import as_choice, as_count, as_finite_scalar, as_positive_scalar, as_positive_vector
+from ..model.chain import AveragingValidityWarning, Chain
+from ..model.forcing import HeavisideForcing, SignForcing
+from ..averaging.maps import StabilityMap, stability_code_from_q, stability_code_from_q_tilde
 from . import floquet
 from .orbit import NO_CYCLE, NoOrbitError, periodic_orbit
 
@@ -30,7 +30,7 @@ PLANES = {"sign": (("q1", "q2"), 0.02), "heaviside": (("q_tilde2", "q_tilde4"), 
 
 
 def _design(plane, point, beta, eps, design):
-    from ..design import design_for_q, design_for_q_tilde
+    from ..design.targets import design_for_q, design_for_q_tilde
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AveragingValidityWarning)

@@ -1,7 +1,7 @@
 """Exact periodic orbits of the chain, their Floquet multipliers and stability codes.
 
 Between switches the chain is linear, so a limit cycle is a closed chain of
-matrix-exponential segments (:mod:`._flow`) and its stability is read off the
+matrix-exponential segments (:mod:`.flow`) and its stability is read off the
 monodromy matrix built with saltation matrices (:mod:`.floquet`) -- no averaging, no
 ODE tolerance, at any ``beta``.  The relay's symmetric two-switch cycles come in closed
 form (:mod:`.relay`); everything else (the Heaviside cycles, relay cycles that switch
@@ -21,13 +21,13 @@ from functools import cached_property
 
 import numpy as np
 
-from .._model_checks import check_chain_forcing
-from .._validation import as_int
-from ..axial import axial_amplitudes
-from ..chain import Chain
-from ..forcing import SignForcing
+from ..model.checks import check_chain_forcing
+from .._util.validation import as_int
+from ..averaging.axial import axial_amplitudes
+from ..model.chain import Chain
+from ..model.forcing import SignForcing
 from . import events, floquet, relay, shooting
-from ._flow import Flow, on_surface
+from .flow import Flow, on_surface
 
 #: Letter of :func:`exact_stability_code` for a mode without an admissible cycle.
 NO_CYCLE = "N"
@@ -170,7 +170,7 @@ class PeriodicOrbit:
                             index=pd.RangeIndex(1, mu.size + 1, name="multiplier"))
 
 
-def _check_mode(chain, mode) -> int:
+def check_mode(chain, mode) -> int:
     return as_int(mode, "mode", minimum=1, maximum=chain.n)
 
 
@@ -185,7 +185,7 @@ def _rotate_to_region1(states, taus, regions):
     return states[k:] + states[:k], taus[k:] + taus[:k], regions[k:] + regions[:k]
 
 
-def _check(flow, states, taus, regions):
+def check_segments(flow, states, taus, regions):
     """Segment checks of a chain of segments (``events.check_segment`` on each)."""
     out = []
     for z, tau, r in zip(states, taus, regions):
@@ -194,7 +194,7 @@ def _check(flow, states, taus, regions):
     return out
 
 
-def _build(chain, forcing, flow, mode, states, taus, regions, checks, method):
+def build_orbit(chain, forcing, flow, mode, states, taus, regions, checks, method):
     states, taus, regions = _rotate_to_region1(list(states), list(taus), list(regions))
     states = [on_surface(flow, z) for z in states]
     M = floquet.monodromy(flow, states, taus, regions)
@@ -235,7 +235,7 @@ def _refine_with_more_switches(flow, cand, checks):
         return None
     regions = start[2]
     states = list(Z)
-    new_checks = _check(flow, states, list(tau), regions)
+    new_checks = check_segments(flow, states, list(tau), regions)
     if all(ch.admissible for ch in new_checks):
         return states, list(tau), regions, new_checks
     return None
@@ -257,10 +257,10 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
         h = relay.refine_half_period(flow, a, b)
         cand = relay.symmetric_candidate(flow, h)
         # the second half is the first with every sign flipped: one check serves both
-        first = _check(flow, cand[0][:1], cand[1][:1], cand[2][:1])
+        first = check_segments(flow, cand[0][:1], cand[1][:1], cand[2][:1])
         checks = first * 2
         if first[0].admissible:
-            found.append(_build(chain, forcing, flow, mode, *cand, checks, "closed form"))
+            found.append(build_orbit(chain, forcing, flow, mode, *cand, checks, "closed form"))
             if not every:
                 break
         else:
@@ -271,7 +271,7 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
                 and 2 + extra <= MAX_SWITCHES:
             more = _refine_with_more_switches(flow, cand, checks)
             if more is not None:
-                found.append(_build(chain, forcing, flow, mode, *more, "shooting"))
+                found.append(build_orbit(chain, forcing, flow, mode, *more, "shooting"))
                 continue
         if any(ch.undecided for ch in checks):
             why = "the tip velocity touches zero inside the half period (grazing)"
@@ -322,12 +322,12 @@ def _heaviside_orbits(chain, forcing, flow, mode, start=None):
     if abs(period / T_guess - 1) > PERIOD_RTOL:
         return [], [f"shooting converged to an orbit of period {period:.6g}, not near "
                     f"2 pi/omega_{mode} = {T_guess:.6g}"]
-    checks = _check(flow, *cand)
+    checks = check_segments(flow, *cand)
     if all(ch.admissible for ch in checks):
-        return [_build(chain, forcing, flow, mode, *cand, checks, "shooting")], []
+        return [build_orbit(chain, forcing, flow, mode, *cand, checks, "shooting")], []
     more = _refine_with_more_switches(flow, cand, checks)
     if more is not None:
-        return [_build(chain, forcing, flow, mode, *more, "shooting")], []
+        return [build_orbit(chain, forcing, flow, mode, *more, "shooting")], []
     return [], ["the two-switch orbit crosses x_n = -x0 more often and no orbit with "
                 "those extra switches was found"]
 
@@ -373,7 +373,7 @@ def periodic_orbit(chain: Chain, forcing, mode: int = 1, *, start=None) -> Perio
     (False, 1.365)
     """
     check_chain_forcing(chain, forcing)
-    mode = _check_mode(chain, mode)
+    mode = check_mode(chain, mode)
     _check_forcing_supported(forcing)
     flow = Flow.of(chain, forcing)
     if isinstance(forcing, SignForcing):

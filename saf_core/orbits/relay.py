@@ -10,7 +10,7 @@ is ``z(t) = z_s + e^{At} (z0 - z_s)``, and ``z(h) = -z0`` gives
 
     z0(h) = (I + e^{Ah})^-1 (e^{Ah} - I) z_s = V diag(tanh(mu h / 2)) V^-1 z_s,
 
-using ``A = V diag(mu) V^-1`` (the modal diagonalisation of :mod:`saf_core._switched`).
+using ``A = V diag(mu) V^-1`` (the modal diagonalisation of :mod:`saf_core.simulation.switched`).
 The half period solves one scalar equation, ``F(h) = v_n(z0(h)) = 0``.  This is
 Åström's construction of exact relay oscillations (K. J. Åström, *Oscillations in
 systems with relay feedback*, 1995) applied to the chain; ``I + e^{Ah}`` is close to

@@ -9,7 +9,7 @@ Unknowns: the switch states ``z_0 .. z_{N-1}`` and the segment durations
 ``N (2n + 1)`` equations in as many unknowns.  The phase is fixed by putting the start
 on the surface, and the time shift of each switch is an unknown, so the system is
 regular at a hyperbolic orbit.  Its Jacobian is exact: ``d phi / d z = e^{A tau}`` and
-``d phi / d tau = f_r(phi)`` (:mod:`._flow`), so Newton's method converges
+``d phi / d tau = f_r(phi)`` (:mod:`.flow`), so Newton's method converges
 quadratically to rounding level.  Starts come from the closed form of :mod:`.relay`,
 from a candidate's extra crossings (a cycle with more switches), from the averaged
 single-mode cycle of the Heaviside forcing (``y_k = A_k* cos theta``, eq. 18), or from
@@ -129,7 +129,7 @@ def start_from_run(flow, chain, forcing, z_start, period_guess: float, periods: 
     ``z_start``: the smallest even number of switches after which the run's state
     returns (within a decade of the best return), so that a cycle is never taken for a repetition of
     a shorter one; the caller checks the period against the mode's."""
-    from ..simulate import simulate
+    from ..simulation.simulate import simulate
 
     n = chain.n
     T_run = periods * period_guess

@@ -1,6 +1,6 @@
 """Segment flows of the switched chain, read off the simulator's eigen-decompositions.
 
-Region ``r`` (0: ``g < 0``, 1: ``g > 0``, see :mod:`saf_core._switched`) is the affine
+Region ``r`` (0: ``g < 0``, 1: ``g > 0``, see :mod:`saf_core.simulation.switched`) is the affine
 flow ``z' = A_r z + b_r`` with ``A_r = V_r diag(mu_r) V_r^-1`` and equilibrium
 ``Xeq_r``.  A segment of duration ``t`` is therefore
 
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._switched import SwitchedSystem, switched_system
-from ..forcing import SignForcing
+from ..simulation.switched import SwitchedSystem, switched_system
+from ..model.forcing import SignForcing
 
 
 @dataclass(frozen=True, eq=False)
