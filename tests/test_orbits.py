@@ -106,6 +106,19 @@ def test_relay_homogeneity():
     assert np.allclose(_state(b), _state(a) * 35, rtol=1e-10, atol=1e-13)
 
 
+def test_heaviside_offset_sets_only_the_scale():
+    """The Heaviside system is linear with the surface x_n = -x0: x -> x x0 removes x0
+    (x0 > 0), so the period and multipliers do not depend on it and the start scales."""
+    a = saf.periodic_orbit(TWO, saf.HeavisideForcing(0.03, 0.03), 1)
+    b = saf.periodic_orbit(TWO, saf.HeavisideForcing(0.03, 0.3), 1)
+    assert b.period == pytest.approx(a.period, rel=1e-11)
+    assert np.allclose(b.multipliers, a.multipliers, atol=1e-9)
+    assert np.allclose(_state(b), 10 * _state(a), rtol=1e-9, atol=1e-12)
+    branch = saf.continue_orbit(TWO, saf.HeavisideForcing(0.03, 0.03), 1, parameter="x0",
+                                to=0.3, n_points=4)
+    assert np.allclose([o.period for o in branch.orbits], a.period, rtol=1e-11)
+
+
 def test_relay_cannot_stick():
     """Attracting sliding on v_n = 0 needs both fields to point at the surface,
     g.f+ < 0 < g.f-; but g.f+ - g.f- = 2 eps/m_n > 0 at every state of the surface."""
