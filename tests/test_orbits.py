@@ -7,7 +7,7 @@ from scipy import optimize
 import saf_core as saf
 from saf_core.simulation.switched import switched_system
 from saf_core.averaging.axial import heaviside_delta_hat
-from saf_core.orbits import shooting
+from saf_core.orbits import floquet, shooting
 from saf_core.orbits.flow import Flow
 from saf_core.orbits.floquet import poincare_jacobian
 
@@ -95,6 +95,20 @@ def test_closed_form_agrees_with_shooting(three):
     assert np.allclose(tau, orbit._taus, rtol=1e-12)
     assert np.allclose(Z[0], _state(orbit), rtol=0, atol=1e-12 * np.abs(Z).max())
     assert np.allclose(Z[1], -Z[0], atol=1e-12 * np.abs(Z).max())   # the symmetry
+
+
+def test_shooting_with_more_switches_and_monodromy_composition():
+    """The N-switch machinery on a known answer: the mode-1 cycle traversed twice is a
+    4-switch solution of the shooting equations (found from a perturbed start) whose
+    monodromy is the square of the 2-switch one."""
+    orbit = saf.periodic_orbit(TWO, SIGN, 1)
+    flow = Flow.of(TWO, SIGN)
+    Z2, tau2 = orbit._states, orbit._taus
+    start = [z * (1 + 1e-4 * k) for k, z in enumerate(list(Z2) * 2)]
+    Z, tau, _ = shooting.solve(flow, start, list(tau2 * 1.001) * 2, [1, 0, 1, 0])
+    assert np.allclose(tau, list(tau2) * 2, rtol=1e-12)
+    M4 = floquet.monodromy(flow, list(Z), list(tau), [1, 0, 1, 0])
+    assert np.allclose(M4, orbit.monodromy @ orbit.monodromy, atol=1e-10)
 
 
 def test_relay_homogeneity():

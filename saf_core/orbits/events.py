@@ -100,10 +100,9 @@ def check_segment(c, mu, geq, T: float, side: int) -> SegmentCheck:
             x = xn
         if 0.0 < x < T:
             clearance = min(clearance, s * float(_g(c, mu, geq, x)))
-    bad = t[1:m][G[1:m] <= 0.0].tolist()
-    if d0 <= 0 or dT <= 0:
-        return SegmentCheck(False, tuple(bad), d0, dT, clearance, g_max, dg_max)
-    if bad:
+    if d0 <= 0 or dT <= 0:            # not transversal: no crossings to refine from
+        return SegmentCheck(False, (), d0, dT, clearance, g_max, dg_max)
+    if np.any(G[1:m] <= 0.0):
         return SegmentCheck(False, tuple(_crossing_times(t, G)), d0, dT, clearance, g_max,
                             dg_max)
     # ends: the quadratic bound certifies [0, a] and [T - b, T]
@@ -134,8 +133,9 @@ def check_segment(c, mu, geq, T: float, side: int) -> SegmentCheck:
 
 
 def _crossing_times(t, G):
-    """One time per run of non-positive samples (the candidate's extra crossings)."""
+    """The sign changes inside ``(0, T)`` (the ends lie on the surface by construction)."""
     neg = G <= 0
+    neg[0] = neg[-1] = False
     starts = np.flatnonzero(neg[1:] & ~neg[:-1]) + 1
     ends = np.flatnonzero(~neg[1:] & neg[:-1]) + 1
     out = []

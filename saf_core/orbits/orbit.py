@@ -222,23 +222,23 @@ def _window(chain, mode):
 
 
 def _refine_with_more_switches(flow, cand, checks):
-    """Shooting from a candidate with extra crossings; ``None`` when it fails."""
+    """Shooting from a candidate with extra crossings: the orbit's pieces, or why not."""
     if any(ch.undecided for ch in checks):
-        return None
+        return "grazing (undecided)"
     crossings = [list(ch.crossings) for ch in checks]
     if not any(crossings) or any(len(c) % 2 for c in crossings):
-        return None
+        return "no even number of crossings to start from"
     try:
         start = shooting.split_at_crossings(flow, *cand, crossings)
         Z, tau, _ = shooting.solve(flow, *start)
-    except shooting.ShootingError:
-        return None
+    except shooting.ShootingError as exc:
+        return str(exc)
     regions = start[2]
     states = list(Z)
     new_checks = check_segments(flow, states, list(tau), regions)
     if all(ch.admissible for ch in new_checks):
         return states, list(tau), regions, new_checks
-    return None
+    return "the orbit with those switches is not admissible either"
 
 
 def _relay_orbits(chain, forcing, flow, mode, every=False):
@@ -267,21 +267,24 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
             rejected.append((h, cand, checks))
     for h, cand, checks in rejected:
         extra = sum(len(ch.crossings) for ch in checks)
+        failure = ""
         if (every or not found) and not any(ch.undecided for ch in checks) \
                 and 2 + extra <= MAX_SWITCHES:
             more = _refine_with_more_switches(flow, cand, checks)
-            if more is not None:
+            if not isinstance(more, str):
                 found.append(build_orbit(chain, forcing, flow, mode, *more, "shooting"))
                 continue
+            failure = f" ({more})"
         if any(ch.undecided for ch in checks):
             why = "the tip velocity touches zero inside the half period (grazing)"
-        elif min(ch.departure for ch in checks) <= 0:
-            why = "the switch is not transversal (the tip accelerates back)"
+        elif min(min(ch.departure, ch.arrival) for ch in checks) <= 0:
+            why = ("the switches are not transversal (the tip velocity leaves or reaches "
+                   "v_n = 0 on the wrong side)")
         else:
             why = (f"the tip velocity changes sign {extra // 2} more times per half period"
                    + ("" if 2 + extra <= MAX_SWITCHES else
                       f" (more than {MAX_SWITCHES} switches: not refined)")
-                   + ", and no cycle with those extra switches was found")
+                   + ", and no cycle with those extra switches was found" + failure)
         reasons.append(f"h = {h:.6g}: {why}")
     if not brackets:
         reasons.append(f"v_n(z0(h)) has no root for the half period h in "
@@ -326,10 +329,10 @@ def _heaviside_orbits(chain, forcing, flow, mode, start=None):
     if all(ch.admissible for ch in checks):
         return [build_orbit(chain, forcing, flow, mode, *cand, checks, "shooting")], []
     more = _refine_with_more_switches(flow, cand, checks)
-    if more is not None:
+    if not isinstance(more, str):
         return [build_orbit(chain, forcing, flow, mode, *more, "shooting")], []
     return [], ["the two-switch orbit crosses x_n = -x0 more often and no orbit with "
-                "those extra switches was found"]
+                f"those extra switches was found ({more})"]
 
 
 def _nearest(orbits, chain, mode):

@@ -22,6 +22,8 @@ import numpy as np
 #: Newton stops when the residual is below this, relative to the orbit's state scale.
 RESIDUAL_RTOL = 1e-13
 MAX_NEWTON = 40
+#: A converged segment shorter than this fraction of the period is a degenerate orbit.
+MIN_DURATION = 1e-9
 
 
 class ShootingError(ValueError):
@@ -51,6 +53,9 @@ def solve(flow, states, taus, regions, *, max_iter: int = MAX_NEWTON):
     norm = np.linalg.norm(res)
     for it in range(max_iter):
         if norm <= RESIDUAL_RTOL * scale * np.sqrt(res.size):
+            if np.min(tau) <= MIN_DURATION * np.sum(tau):
+                raise ShootingError("a segment shrank to zero duration: with these switches "
+                                    "the orbit degenerates into a grazing one")
             return Z, tau, it
         J = np.zeros((res.size, res.size))
         for i in range(N):
@@ -78,7 +83,8 @@ def solve(flow, states, taus, regions, *, max_iter: int = MAX_NEWTON):
             raise ShootingError("Newton's method made no progress (no orbit near the start)")
         Z, tau, res, ends = Z_new, tau_new, res_new, ends_new
         norm = np.linalg.norm(res)
-    if norm <= 1e3 * RESIDUAL_RTOL * scale * np.sqrt(res.size):
+    if norm <= 1e3 * RESIDUAL_RTOL * scale * np.sqrt(res.size) and \
+            np.min(tau) > MIN_DURATION * np.sum(tau):
         return Z, tau, max_iter
     raise ShootingError(f"Newton's method did not converge in {max_iter} iterations "
                         f"(residual {norm / scale:.2e} of the state scale)")
