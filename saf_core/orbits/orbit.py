@@ -221,6 +221,14 @@ def _window(chain, mode):
     return lo, hi
 
 
+def _repeats_shorter_cycle(Z) -> bool:
+    """Whether the switch states close up after fewer switches (an even divisor of N)."""
+    N = len(Z)
+    scale = float(np.max(np.abs(Z)))
+    return any(N % k == 0 and np.max(np.abs(Z[k] - Z[0])) <= 1e-8 * scale
+               for k in range(2, N, 2))
+
+
 def _refine_with_more_switches(flow, cand, checks):
     """Shooting from a candidate with extra crossings: the orbit's pieces, or why not."""
     if any(ch.undecided for ch in checks):
@@ -235,6 +243,8 @@ def _refine_with_more_switches(flow, cand, checks):
         return str(exc)
     regions = start[2]
     states = list(Z)
+    if _repeats_shorter_cycle(Z):
+        return "shooting converged to a shorter cycle run several times"
     new_checks = check_segments(flow, states, list(tau), regions)
     if all(ch.admissible for ch in new_checks):
         return states, list(tau), regions, new_checks
