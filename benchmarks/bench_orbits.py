@@ -4,8 +4,8 @@ Rows (``python -m benchmarks bench_orbits``), each against a baseline timed in t
 
 * **one 3-DOF orbit with its multipliers** (the mode-1 relay cycle of the chain of
   ``design_for_q([1.067, 0.422], beta=0.02)``, after a warm-up call): median of
-  ``REPEATS`` calls; baseline: one exact simulation of the same 10 periods (what
-  checking the orbit by simulation costs).  Goal: <= 5 ms.
+  ``REPEATS`` calls; baseline: the same multipliers from central differences of the
+  exact simulator's return map (10 runs of one period, median of 5).  Goal: <= 5 ms.
 * **a 200-point branch** in beta (``continue_orbit``, fixed step, the 2-DOF chain
   designed for q = 2.0247, across its torus threshold, located to 1e-8); baseline: the
   same 200 orbits found from scratch.  Goal: <= 2 s.
@@ -48,16 +48,35 @@ def _row(name, value, baseline, goal, note):
                 note=f"{note}; goal {goal}; load {os.getloadavg()[0]:.1f}")
 
 
+def _fd_multipliers(orbit):
+    """The multipliers the other way: central differences of the simulator's return map
+    to the switching surface (2 (2n - 1) runs of one period), as tests/test_orbits.py does."""
+    ch, f = orbit.chain, orbit.forcing
+    z0 = np.concatenate([orbit.x0, orbit.v0])
+    keep = np.delete(np.arange(z0.size), 2 * ch.n - 1)
+    h = 1e-6 * np.max(np.abs(z0))
+
+    def ret(z):
+        res = saf.simulate(ch, f, z[:ch.n], z[ch.n:], (0.0, 1.5 * orbit.period))
+        x, v = res.state_at([res.t_switch[orbit.n_switches - 1]])
+        return np.concatenate([x[:, 0], v[:, 0]])[keep]
+
+    J = np.empty((keep.size, keep.size))
+    for col, i in enumerate(keep):
+        e = np.zeros_like(z0)
+        e[i] = h
+        J[:, col] = (ret(z0 + e) - ret(z0 - e)) / (2 * h)
+    return np.linalg.eigvals(J)
+
+
 def _orbit_row():
     forcing = saf.SignForcing(0.02)
     orbit = saf.periodic_orbit(THREE, forcing, 1)
-    T = 10 * orbit.period
     med, lo, hi = _median(lambda: saf.periodic_orbit(THREE, forcing, 1), REPEATS)
-    base, _, _ = _median(lambda: saf.simulate(THREE, forcing, orbit.x0, orbit.v0, (0.0, T),
-                                              t_eval=[T]), REPEATS)
+    base, _, _ = _median(lambda: _fd_multipliers(orbit), 5)
     return _row("orbits: one 3-DOF orbit + multipliers", med, base, "<= 5 ms",
                 f"median {med * 1e3:.2f} ms (10-90 %: {lo * 1e3:.2f}-{hi * 1e3:.2f}) of "
-                f"{REPEATS}; 10 periods simulated {base * 1e3:.2f} ms")
+                f"{REPEATS}; finite-difference multipliers by simulation {base * 1e3:.2f} ms")
 
 
 def _branch_row():
