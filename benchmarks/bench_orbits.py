@@ -35,12 +35,16 @@ MAP = Path(__file__).resolve().parent.parent / "book" / "data" / "maps_sign.parq
 
 
 def _median(fn, repeats):
-    times = []
+    """Median wall time with its 10-90 % spread, and the median CPU time of this process
+    (on a loaded shared machine the CPU time is the steadier measure)."""
+    times, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t)
-    return float(np.median(times)), float(np.percentile(times, 10)), float(np.percentile(times, 90))
+        cpu.append(time.process_time() - c)
+    return (float(np.median(times)), float(np.percentile(times, 10)),
+            float(np.percentile(times, 90)), float(np.median(cpu)))
 
 
 def _row(name, value, baseline, goal, note):
@@ -72,29 +76,30 @@ def _fd_multipliers(orbit):
 def _orbit_row():
     forcing = saf.SignForcing(0.02)
     orbit = saf.periodic_orbit(THREE, forcing, 1)
-    med, lo, hi = _median(lambda: saf.periodic_orbit(THREE, forcing, 1), REPEATS)
-    base, _, _ = _median(lambda: _fd_multipliers(orbit), 5)
+    med, lo, hi, cpu = _median(lambda: saf.periodic_orbit(THREE, forcing, 1), REPEATS)
+    base, _, _, base_cpu = _median(lambda: _fd_multipliers(orbit), 5)
     return _row("orbits: one 3-DOF orbit + multipliers", med, base, "<= 5 ms",
-                f"median {med * 1e3:.2f} ms (10-90 %: {lo * 1e3:.2f}-{hi * 1e3:.2f}) of "
-                f"{REPEATS}; finite-difference multipliers by simulation {base * 1e3:.2f} ms")
+                f"median {med * 1e3:.2f} ms wall (10-90 %: {lo * 1e3:.2f}-{hi * 1e3:.2f}), "
+                f"{cpu * 1e3:.2f} ms CPU, of {REPEATS}; finite-difference multipliers by "
+                f"simulation {base * 1e3:.2f} ms wall / {base_cpu * 1e3:.2f} ms CPU")
 
 
 def _branch_row():
     forcing = saf.SignForcing(0.02)
     span = 0.02
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     branch = saf.continue_orbit(AT_THRESHOLD, forcing, 1, parameter="beta", to=0.03 - span,
                                 n_points=200, max_step=span / 200)
-    wall = time.perf_counter() - t
-    t = time.perf_counter()
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     for beta in branch.values:
         saf.periodic_orbit(saf.Chain(AT_THRESHOLD.masses, AT_THRESHOLD.stiffnesses, beta=beta),
                            forcing, 1)
-    base = time.perf_counter() - t
+    base, base_cpu = time.perf_counter() - t, time.process_time() - c
     found = ", ".join(f"{c.kind} at beta = {c.value:.8f}" for c in branch.changes)
     return _row("orbits: 200-point branch (beta)", wall, base, "<= 2 s",
-                f"{branch.values.size} points in {wall:.2f} s ({found}); the same orbits "
-                f"from scratch {base:.2f} s")
+                f"{branch.values.size} points in {wall:.2f} s wall / {cpu:.2f} s CPU ({found}); "
+                f"the same orbits from scratch {base:.2f} s / {base_cpu:.2f} s CPU")
 
 
 def _map_row():
