@@ -91,3 +91,15 @@ def test_exact_map_heaviside_plane():
     assert m.names == ("q_tilde2", "q_tilde4")
     assert cell["code"] == "NSNS" and cell["averaged"] == "USUS"
     assert cell["switches2"] == cell["switches4"] == 2
+
+
+def test_threshold_by_continuation_matches_the_bracketed_one():
+    """``exact_threshold(..., to=)`` continues the branch and locates its first change;
+    it agrees with Brent's method on a bracket to the 1e-8 both promise."""
+    ch = saf.Chain([1.0, 0.05685232], [1.0, 0.28612391], beta=0.03)      # q = 2.0247
+    along = saf.exact_threshold(ch, SIGN, 1, parameter="beta", to=0.01)
+    bracketed = saf.exact_threshold(ch, SIGN, 1, parameter="beta", bracket=(0.015, 0.025))
+    assert abs(along.value - bracketed.value) < 2e-8
+    assert along.kind == "complex pair" and not along.stable_below
+    with pytest.raises(ValueError, match="keeps its stability"):
+        saf.exact_threshold(ch, SIGN, 2, parameter="beta", to=0.025)
