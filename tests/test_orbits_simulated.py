@@ -11,13 +11,14 @@ AT_THRESHOLD = dict(masses=[1.0, 0.05685232], stiffnesses=[1.0, 0.28612391])
 BEYOND = dict(masses=[1.0, 0.056716384048753565], stiffnesses=[1.0, 0.2855300748814055])
 
 
-def _section_deviation(orbit, periods, kick=1e-4):
+def _section_deviation(orbit, periods, kick=1e-4, modes=(1,)):
     """Relative distance from the orbit's start at every return to its section, for a
     run started on the orbit with mode 2 displaced by ``kick`` of its A2*."""
     ch, f = orbit.chain, orbit.forcing
     y, yd = ch.to_modal(orbit.x0, orbit.v0)
     y = y.copy()
-    y[1] += kick * saf.axial_amplitudes(ch, f)[1]
+    for k in modes:
+        y[k] += kick * saf.axial_amplitudes(ch, f)[k]
     x, v = ch.from_modal(y, yd)
     res = saf.simulate(ch, f, x, v, (0.0, periods * orbit.period))
     z0 = np.concatenate([orbit.x0, orbit.v0])
@@ -26,7 +27,7 @@ def _section_deviation(orbit, periods, kick=1e-4):
     for parity in (0, 1):
         X, V = res.state_at(res.t_switch[parity::2])
         d = np.linalg.norm(np.vstack([X, V]).T - z0, axis=1) / np.linalg.norm(z0)
-        if best is None or d[0] < best[0]:
+        if best is None or np.median(d) < np.median(best):
             best = d
     return best, res
 
@@ -101,3 +102,41 @@ def test_three_dof_cell_holds_a_mixed_mode_attractor():
     for peak in windows:
         assert 0.2 < peak[1] < 0.35 and 0.12 < peak[2] < 0.25 and 0.9 < peak[0] < 1.0
     assert np.ptp([p[1] for p in windows]) < 0.05
+
+
+#: the chain of map cell (1.35, 0.95); scaling k3 by 1 + s detunes omega2 + omega3 from 6 omega1
+TONGUE = dict(masses=[1.0, 0.5887963279978153, 0.04660710381044799],
+              stiffnesses=[1.0, 1.6109380009741683, 0.22398648584347056])
+
+
+def _detuned(s):
+    k = np.array(TONGUE["stiffnesses"])
+    k[2] *= 1 + s
+    return saf.Chain(TONGUE["masses"], k, beta=0.02)
+
+
+def test_combination_resonance_tongue_gives_birth_to_a_stable_torus():
+    """Map cell (1.35, 0.95): Table 1 says SSS, but omega2 + omega3 = 6.000 omega1 and
+    the mode-1 cycle is unstable (|mu| = 1.018); detuned by 2 % in k3 it is stable
+    (|mu| = 0.9545).  Inside the tongue's edge s* (a complex pair crossing) a run from
+    the cycle saturates on a steady mixed motion whose distance from the cycle grows like
+    sqrt(s* - s) -- 0.019, 0.026, 0.049 at 5, 10, 40 % of s* (measured): a
+    supercritical torus, unlike the 2-DOF threshold near q = 2."""
+    from scipy import optimize
+
+    assert abs(saf.periodic_orbit(_detuned(0.0), SIGN, 1).max_multiplier - 1.01794) < 1e-4
+    assert saf.periodic_orbit(_detuned(0.05), SIGN, 1).stable
+    s_star = optimize.brentq(
+        lambda s: np.log(saf.periodic_orbit(_detuned(s), SIGN, 1).max_multiplier),
+        0.0, 0.02, xtol=1e-9)
+    assert 0.0186 < s_star < 0.0188
+    sizes = []
+    for frac in (0.05, 0.4):
+        orbit = saf.periodic_orbit(_detuned(s_star * (1 - frac)), SIGN, 1)
+        assert not orbit.stable and abs(orbit.multipliers[0].imag) > 0.5
+        td = 1 / orbit.chain.decay_rates.min()
+        d, _ = _section_deviation(orbit, int(1500 * td / orbit.period), modes=(1, 2))
+        third, fourth = d[d.size // 2: 3 * d.size // 4].max(), d[3 * d.size // 4:].max()
+        assert fourth < 0.1 and abs(third / fourth - 1) < 0.05     # saturated, not leaving
+        sizes.append(fourth)      # the invariant circle's size on the section
+    assert abs(sizes[1] / sizes[0] / np.sqrt(8) - 1) < 0.25         # the square-root law
