@@ -103,3 +103,18 @@ def test_threshold_by_continuation_matches_the_bracketed_one():
     assert along.kind == "complex pair" and not along.stable_below
     with pytest.raises(ValueError, match="keeps its stability"):
         saf.exact_threshold(ch, SIGN, 2, parameter="beta", to=0.025)
+
+
+def test_branch_through_the_heaviside_designer():
+    """``q_tilde<k>`` parameters re-design the chain at every point; the mode-1 cycle's
+    ratios follow (checked on the designed chains)."""
+    design = {"screen": "off"}
+    ch = saf.design_for_q_tilde([1.5, 1.2], eps=0.05, beta=0.02, **design)
+    forcing = saf.HeavisideForcing(0.05, 0.03)
+    branch = saf.continue_orbit(ch, forcing, 1, parameter="q_tilde2", to=1.3, n_points=1,
+                                design=design)
+    assert branch.values.tolist() == [1.2, 1.3] and not branch.stopped
+    end = branch.orbits[-1].chain
+    assert np.allclose(end.q_tilde(0.05), [1.5, 1.3], rtol=1e-9)
+    with pytest.raises(ValueError, match="free entry|q_tilde"):
+        saf.continue_orbit(ch, forcing, 1, parameter="q_tilde3", to=1.3)
