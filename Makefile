@@ -52,12 +52,15 @@ LAB_ARGS ?= $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab --notebook-dir=book $(LAB_ARGS)
 
+# Every benchmark, each against a baseline timed in the same run: benchmarks/results/latest.json
 bench: $(STAMP)
 	$(PY) -m benchmarks
 
-# Fresh build of the book, then a rebuild after a prose edit, timed (minutes: not in bench).
+# Fresh build of the book, then a rebuild after a prose edit, timed (minutes: not in bench);
+# BENCH_RUNS times, median and range into benchmarks/results/book_build.json.
+BENCH_RUNS ?= 3
 bench-book: $(STAMP) $(NODE_STAMP)
-	$(PY) tools/bench_book.py --fidelity $(FIDELITY)
+	$(PY) tools/bench_book.py --fidelity $(FIDELITY) --runs $(BENCH_RUNS)
 
 # The paper's maps recomputed by simulation: book/data/maps_*.parquet (+ .json settings),
 # committed and read by chapters 4 and 5. Resumable. MAPS=ci: a coarse grid in _build/maps-ci.

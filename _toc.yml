@@ -17,5 +17,6 @@ parts:
     chapters:
       - file: book/reproduction_status
       - file: book/execution_times
+      - file: book/performance
       - file: book/api
       - file: book/bibliography

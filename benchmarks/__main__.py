@@ -1,4 +1,5 @@
-"""Run every benchmark module and print one table of ratios against same-run baselines."""
+"""Run every benchmark module (or those named), print one table of ratios against
+same-run baselines, and record the rows in benchmarks/results/latest.json."""
 from __future__ import annotations
 
 import importlib
@@ -6,6 +7,7 @@ import pkgutil
 import sys
 
 import benchmarks
+from benchmarks import results
 
 
 def main(argv: list[str]) -> int:
@@ -16,10 +18,15 @@ def main(argv: list[str]) -> int:
             continue
         module = importlib.import_module(f"benchmarks.{info.name}")
         print(f"== {info.name}", flush=True)
+        started = results.context()
+        module_rows = []
         for row in module.run():
-            rows.append(row)
+            module_rows.append(row)
             print(f"  {row['name']:<48} {row['note']}", flush=True)
-    print(f"{len(rows)} benchmark rows")
+        path = results.record("latest.json", info.name, started, module_rows,
+                              f"python -m benchmarks {info.name}")
+        rows += module_rows
+    print(f"{len(rows)} benchmark rows; results in {path if rows else 'none'}")
     return 0
 
 

@@ -4,8 +4,12 @@ Rows (``python -m benchmarks bench_simulate``):
 
 * one trajectory (2-DOF, 3-DOF, sign forcing, 1000 time units): exact simulator vs
   scipy ``solve_ivp`` (DOP853, rtol 1e-12, atol 1e-14) restarted at every switch with
-  the event direction set; both final states compared with a tighter DOP853 run
-  (rtol 2.3e-14, atol 1e-16).  Goal: ratio >= 1000 at equal or better accuracy.
+  the event direction set (median of 5 and 3 runs).  Both final states are compared
+  with a 40-digit solution of the same piecewise-linear system
+  (:mod:`benchmarks.exact_reference`: mpmath eigen-decomposition of the first-order
+  matrix, switch times root-solved at 40 digits), and so is the tightest DOP853 run
+  (rtol 2.3e-14, atol 1e-16) that served as the reference before: it is itself about
+  1e-11 off.  Goal: ratio >= 1000 at equal or better accuracy.
 * the compiled kernel vs the same code run as plain Python (``NUMBA_DISABLE_JIT=1``):
   the measurement that justifies the numba dependency.
 * a 1000-IC basin study of a 3-DOF chain run for the full 40 slowest decay times
@@ -13,9 +17,10 @@ Rows (``python -m benchmarks bench_simulate``):
   cost per unit of simulated time, measured on two short runs and extrapolated.
   Goal: the whole study in under 5 s.
 * sweep scaling: the same 4-point basin sweep (300 ICs per point, 40 decay times)
-  with 1 and 2 worker processes.  Goal: >= 1.7x.  A control row measures the same
-  2-vs-1 ratio for a plain CPU loop: the machine is shared, and the sweep cannot
-  scale beyond what the control shows.
+  with 1 and 2 worker processes, ``ROUNDS`` rounds; the row gives the median ratio and
+  its range.  Goal: >= 1.7x.  A control row measures the same 2-vs-1 ratio for a plain
+  CPU loop in the same rounds: the machine is shared, and the sweep cannot scale
+  beyond what the control shows.
 """
 from __future__ import annotations
 
@@ -29,6 +34,8 @@ import numpy as np
 from scipy import integrate
 
 import saf_core as saf
+from benchmarks.exact_reference import DIGITS, exact_sign_run
+from benchmarks.results import row
 from saf_core import BasinStudy, ChainFromQ, sweep
 from saf_core.simulation.basins import slowest_decay_time
 
@@ -62,13 +69,18 @@ def _event_restart(ch, forcing, X0, t_span, rtol, atol):
         n_sw += 1
 
 
-def _best_of(fn, repeat):
-    best = np.inf
+#: Rounds of the sweep-scaling and control measurements.
+ROUNDS = 3
+
+
+def _median_of(fn, repeat):
+    """(median seconds, (fastest, slowest), last result) of ``repeat`` calls."""
+    times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), (min(times), max(times)), out
 
 
 def _trajectory_rows():
@@ -83,21 +95,28 @@ def _trajectory_rows():
     for label, (ch, X0) in cases.items():
         n = ch.n
         saf.simulate(ch, forcing, X0[:n], X0[n:], (0.0, 1.0))      # compile / warm up
-        t_exact, res = _best_of(lambda: saf.simulate(ch, forcing, X0[:n], X0[n:], (0.0, T)), 5)
-        t_base, (X_base, n_base) = _best_of(
-            lambda: _event_restart(ch, forcing, X0, (0.0, T), 1e-12, 1e-14), 1)
-        X_ref, n_ref = _event_restart(ch, forcing, X0, (0.0, T), 2.3e-14, 1e-16)
+        t_exact, spread, res = _median_of(
+            lambda: saf.simulate(ch, forcing, X0[:n], X0[n:], (0.0, T)), 5)
+        t_base, spread_base, (X_base, n_base) = _median_of(
+            lambda: _event_restart(ch, forcing, X0, (0.0, T), 1e-12, 1e-14), 3)
+        X_ref, n_ref = exact_sign_run(ch, forcing.eps, X0, T)
+        X_tight, _ = _event_restart(ch, forcing, X0, (0.0, T), 2.3e-14, 1e-16)
         X_exact = np.concatenate([res.x_final, res.v_final])
         scale = np.max(np.abs(X_ref))
-        err_exact = np.max(np.abs(X_exact - X_ref)) / scale
-        err_base = np.max(np.abs(X_base - X_ref)) / scale
+        err_exact, err_base, err_tight = (float(np.max(np.abs(X - X_ref)) / scale)
+                                          for X in (X_exact, X_base, X_tight))
         ratio = t_base / t_exact
         rows.append(dict(
-            name=f"trajectory {label} exact vs solve_ivp", value=t_exact, baseline=t_base,
-            ratio=ratio,
-            note=(f"{ratio:7.0f}x  exact {t_exact * 1e3:.2f} ms vs solve_ivp {t_base:.2f} s, "
-                  f"{res.n_switches} switches (ref {n_ref}); rel. error vs tighter DOP853: "
-                  f"exact {err_exact:.1e}, solve_ivp {err_base:.1e} (goal >= 1000x)")))
+            row(f"trajectory {label} exact vs solve_ivp", t_exact, baseline=t_base, runs=5,
+                spread=spread,
+                note=(f"{ratio:7.0f}x  exact {t_exact * 1e3:.2f} ms "
+                      f"({spread[0] * 1e3:.2f}-{spread[1] * 1e3:.2f}) vs solve_ivp "
+                      f"{t_base:.2f} s ({spread_base[0]:.2f}-{spread_base[1]:.2f}), "
+                      f"{res.n_switches} switches ({n_ref} in the {DIGITS}-digit reference); "
+                      f"end-state error vs that reference: exact {err_exact:.1e}, solve_ivp "
+                      f"{err_base:.1e}, tightest DOP853 {err_tight:.1e} (goal >= 1000x)")),
+            baseline_spread=spread_base, error=err_exact, baseline_error=err_base,
+            tight_dop853_error=err_tight, switches=res.n_switches, reference_switches=n_ref))
     return rows
 
 
@@ -114,15 +133,16 @@ def _jit_row():
     ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
     F = saf.SignForcing(0.02)
     saf.simulate(ch, F, [0.1, 0.05], [0.0, 0.2], (0.0, 1.0))
-    t_jit, _ = _best_of(lambda: saf.simulate(ch, F, [0.1, 0.05], [0.0, 0.2], (0.0, 1000.0)), 5)
+    t_jit, spread, _ = _median_of(
+        lambda: saf.simulate(ch, F, [0.1, 0.05], [0.0, 0.2], (0.0, 1000.0)), 5)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     out = subprocess.run([sys.executable, "-c", _PY_SNIPPET], capture_output=True, text=True,
                          env=env, timeout=600, check=True).stdout.split()
     t_py = float(out[0])
     ratio = t_py / t_jit
-    return dict(name="kernel numba vs plain Python", value=t_jit, baseline=t_py, ratio=ratio,
-                note=f"{ratio:7.0f}x  compiled {t_jit * 1e3:.2f} ms vs NUMBA_DISABLE_JIT "
-                     f"{t_py:.2f} s ({out[1]} switches, 2-DOF, 1000 time units)")
+    return row("kernel numba vs plain Python", t_jit, baseline=t_py, runs=5, spread=spread,
+               note=f"{ratio:7.0f}x  compiled {t_jit * 1e3:.2f} ms vs NUMBA_DISABLE_JIT "
+                    f"{t_py:.2f} s (one run; {out[1]} switches, 2-DOF, 1000 time units)")
 
 
 def _basin_row():
@@ -143,9 +163,8 @@ def _basin_row():
                        1e-12, 1e-14)
     t_base = (time.perf_counter() - t0) / 2 * 1000 * 20
     fr = ", ".join(f"{k}: {bf.fractions[k]:.3f}" for k in sorted(bf.fractions))
-    return dict(
-        name="basin study 1000 ICs 3-DOF, 40 decay times", value=1000 / t_study,
-        baseline=t_base, ratio=t_base / t_study,
+    return row(
+        "basin study 1000 ICs 3-DOF, 40 decay times", t_study, baseline=t_base,
         note=(f"{t_study:.2f} s = {1000 / t_study:.0f} ICs/s on {os.cpu_count()} cores, "
               f"{bf.n_switches.sum() / 1e6:.1f}M switches, fractions {{{fr}}}; "
               f"solve_ivp extrapolated {t_base / 3600:.1f} h ({t_base / t_study:.0f}x); "
@@ -159,47 +178,60 @@ def _burn(n):
     return acc
 
 
-def _control_row():
-    """How much parallelism the (shared) machine offers right now: the same 2-vs-1
-    process comparison on a pure CPU loop.  Read the sweep scaling against it."""
+def _pool_ratio(job, items):
+    """(seconds with 1 worker, seconds with 2 workers) for ``job`` over ``items``."""
     times = {}
     for workers in (1, 2):
         t0 = time.perf_counter()
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(_burn, [4_000_000] * 4))
+            job(pool, items)
         times[workers] = time.perf_counter() - t0
-    ratio = times[1] / times[2]
-    return dict(name="control: CPU loop, 2 processes vs 1", value=times[2],
-                baseline=times[1], ratio=ratio,
-                note=f"{ratio:5.2f}x  (the machine's free parallelism during this run)")
+    return times[1], times[2]
 
 
-def _sweep_row():
+def _burn_all(pool, items):
+    list(pool.map(_burn, items))
+
+
+def _sweep_all(pool, points):
+    sweep(points, ChainFromQ(beta=0.02, eps=0.02),
+          BasinStudy(n_ics=300, options={"settle": False, "t_max": 40.0}),
+          executor=pool, store=None, progress=False)
+
+
+def _scaling_row(name, rounds, goal):
+    one, two = (np.array(v) for v in zip(*rounds))
+    ratios = one / two
+    k = int(np.argsort(ratios)[len(ratios) // 2])
+    return row(name, float(two[k]), baseline=float(one[k]), ratio=float(np.median(ratios)),
+               runs=len(ratios), spread=(float(ratios.min()), float(ratios.max())),
+               note=(f"{np.median(ratios):5.2f}x median of {len(ratios)} rounds "
+                     f"({ratios.min():.2f}-{ratios.max():.2f}); 1 worker "
+                     f"{np.median(one):.2f} s, 2 workers {np.median(two):.2f} s{goal}"))
+
+
+def _scaling_rows():
+    """Sweep and control, alternated in each round so that both see the same load.
+    The spread is that of the ratio (baseline/value) over the rounds."""
     # points of similar cost, so that two workers can share them evenly
     points = [(1.14, 1.19), (1.0, 1.2), (1.2, 1.0), (1.1, 1.1)]
-    study = BasinStudy(n_ics=300, options={"settle": False, "t_max": 40.0})
-    build = ChainFromQ(beta=0.02, eps=0.02)
-    times = {}
-    for workers in (1, 2):
-        t0 = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            sweep(points, build, study, executor=pool, store=None, progress=False)
-        times[workers] = time.perf_counter() - t0
-    ratio = times[1] / times[2]
-    return dict(name="sweep 4 points, 2 workers vs 1", value=times[2], baseline=times[1],
-                ratio=ratio, note=f"{ratio:5.2f}x  1 worker {times[1]:.2f} s, 2 workers "
-                                  f"{times[2]:.2f} s (goal >= 1.7x)")
+    sweeps, controls = [], []
+    for _ in range(ROUNDS):
+        sweeps.append(_pool_ratio(_sweep_all, points))
+        controls.append(_pool_ratio(_burn_all, [4_000_000] * 4))
+    return [_scaling_row("sweep 4 points, 2 workers vs 1", sweeps, " (goal >= 1.7x)"),
+            _scaling_row("control: CPU loop, 2 processes vs 1", controls,
+                         " (the machine's free parallelism during these rounds)")]
 
 
 def run():
     rows = _trajectory_rows()
     rows.append(_jit_row())
     rows.append(_basin_row())
-    rows.append(_sweep_row())
-    rows.append(_control_row())
+    rows += _scaling_rows()
     return rows
 
 
 if __name__ == "__main__":
-    for row in run():
-        print(f"{row['name']:<48} {row['note']}")
+    for r in run():
+        print(f"{r['name']:<48} {r['note']}")

@@ -44,8 +44,10 @@ __all__ = [
 ]
 from .design.search import DesignError
 from .design.targets import design_for_q, design_for_q_tilde
+from .model.spectral import chain_for_q, chain_for_q_tilde, chain_from_spectrum
 
-__all__ += ["DesignError", "design_for_q", "design_for_q_tilde"]
+__all__ += ["DesignError", "design_for_q", "design_for_q_tilde",
+            "chain_for_q", "chain_for_q_tilde", "chain_from_spectrum"]
 from . import plotting
 
 __all__ += ["plotting"]

@@ -139,3 +139,45 @@ def test_book_structure(book):
         assert f'id="{name}"' in api, name
     bib = (book.html / "book" / "bibliography.html").read_text()
     assert "Choudhury" in bib and "Self-excited oscillations in multi-degree-of-freedom systems" in bib
+
+
+#: The thresholds each static slider is about (slider description -> labels it must hold).
+SLIDER_THRESHOLDS = {
+    "03_two_dof": {"q": {"0.5", "2"}},                                   # Table 2 (2-DOF)
+    "04_three_dof": {"q₁": {"0.5", "2"}, "q₂": {"0.5", "2"}},            # Tables 1, 2
+    "05_heaviside_4dof": {"q̃₂": {"1", "2"}, "q̃₄": {"1", "2"}},          # Table 3
+    "06_appendices": {"q̃": {"1.00", "2.00"}},                           # eq. 18
+}
+
+
+def _slider_labels(book, stem) -> dict[str, list[str]]:
+    """Description -> option labels of every selection slider saved with the page."""
+    import nbformat
+
+    nb = nbformat.read(book.root / "_build" / "staging" / "book" / f"{stem}.ipynb", as_version=4)
+    state = nb.metadata.get("widgets", {}).get("application/vnd.jupyter.widget-state+json", {})
+    return {model["state"]["description"]: model["state"]["_options_labels"]
+            for model in state.get("state", {}).values()
+            if model.get("model_name") == "SelectionSliderModel"}
+
+
+@pytest.mark.parametrize("stem", sorted(SLIDER_THRESHOLDS))
+def test_every_slider_holds_its_thresholds(book, stem):
+    labels = _slider_labels(book, stem)
+    for description, thresholds in SLIDER_THRESHOLDS[stem].items():
+        assert thresholds <= set(labels[description]), (stem, description, labels[description])
+
+
+def test_slider_readouts_show_the_frames_values(book):
+    """Chapter 8's frames print their ratio in full in the title (``{ratio}``); the readout
+    must be that value, not a rounding of it ("1.06" for the frame of 1.065)."""
+    (labels,) = _slider_labels(book, "08_near_resonance").values()
+    assert labels and all(repr(float(label)) == label for label in labels), labels
+
+
+def test_performance_page_shows_the_committed_results(book):
+    html = (book.html / "book" / "performance.html").read_text()
+    results = json.loads((REFERENCES.parent.parent / "benchmarks" / "results"
+                          / "latest.json").read_text())
+    for module in results["modules"].values():
+        assert module["commit"] in html and module["rows"][0]["name"] in html

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python tools/bench_book.py [--fidelity paper|ci] [--jobs N] [--root DIR]
+    python tools/bench_book.py [--fidelity paper|ci] [--jobs N] [--root DIR] [--runs K]
 
 The book sources (_config.yml, _toc.yml, book/) are copied to ``ROOT/src``; the first
 build runs with ``--no-cache --fresh`` (every notebook executed, HTML from scratch) and an
@@ -11,7 +11,11 @@ earlier run), then one sentence is appended to a markdown cell of chapter 3 and 
 is rebuilt with the cache.  Prints, for both, the wall-clock time, the CPU time (user +
 sys of every process of the build) and the load average, and the CPU time of each
 notebook's kernel: on a shared machine the wall time depends on the other jobs, the CPU
-time much less.  Goals (issue 9): fresh paper-fidelity build <= 6 min on 2 cores,
+time much less.  With ``--runs K`` the whole measurement is repeated K times (each
+fresh build from an empty cache) and the median and range of each quantity recorded.
+The results, with the date, commit, machine and the load average of every run, go to
+``benchmarks/results/book_build.json`` (key: the fidelity), which the book's
+Performance page renders.  Goals: fresh paper-fidelity build <= 6 min on 2 cores,
 rebuild <= 30 s.
 """
 from __future__ import annotations
@@ -28,6 +32,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+from benchmarks import results  # noqa: E402
+
 EDITED = "book/03_two_dof.ipynb"
 
 
@@ -55,13 +62,8 @@ def edit_prose(notebook: Path) -> None:
     nbformat.write(nb, notebook)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fidelity", default="paper", choices=("ci", "paper"))
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--root", type=Path, default=None, help="scratch folder (default: a temporary one)")
-    args = ap.parse_args(argv)
-    root = (args.root or Path(tempfile.mkdtemp(prefix="saf-book-bench-"))).resolve()
+def measure_once(root: Path, fidelity: str, jobs: int) -> dict:
+    """One fresh build and one rebuild after a prose edit, in the scratch folder ``root``."""
     src = root / "src"
     if src.exists():
         shutil.rmtree(src)
@@ -72,14 +74,14 @@ def main(argv=None) -> int:
     if (root / "saf-cache").exists():
         shutil.rmtree(root / "saf-cache")
     load_before = os.getloadavg()
-    fresh, fresh_cpu = build(root, src, args.fidelity, args.jobs, "--no-cache", "--fresh")
+    fresh, fresh_cpu = build(root, src, fidelity, jobs, "--no-cache", "--fresh")
     load_fresh = os.getloadavg()
     kernels = json.loads((root / "_build" / "timings.json").read_text())
     edit_prose(src / EDITED)
-    rebuild, rebuild_cpu = build(root, src, args.fidelity, args.jobs)
+    rebuild, rebuild_cpu = build(root, src, fidelity, jobs)
     load_after = os.getloadavg()
     print(f"[bench] {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, fidelity "
-          f"{args.fidelity}, {args.jobs} jobs, {os.cpu_count()} cores")
+          f"{fidelity}, {jobs} jobs, {os.cpu_count()} cores")
     print(f"[bench] fresh build (no cache, empty design cache, HTML from scratch): {fresh:.1f} s "
           f"wall, {fresh_cpu:.1f} s CPU   (goal 360 s wall at paper fidelity)")
     for stem, cpu in sorted(kernels["cpu_seconds"].items(), key=lambda kv: -kv[1]):
@@ -88,8 +90,52 @@ def main(argv=None) -> int:
           f"{rebuild_cpu:.1f} s CPU   (goal 30 s)")
     print(f"[bench] 1-min load average before {load_before[0]:.1f}, after the fresh build "
           f"{load_fresh[0]:.1f}, after the rebuild {load_after[0]:.1f}; the wall time is "
-          f"at best CPU / {args.jobs} and grows with the load (other processes share the "
+          f"at best CPU / {jobs} and grows with the load (other processes share the "
           f"cores when it exceeds the core count)")
+    return {"fresh": fresh, "fresh_cpu": fresh_cpu, "rebuild": rebuild,
+            "kernels": kernels["cpu_seconds"],
+            "load": [round(load_before[0], 2), round(load_fresh[0], 2), round(load_after[0], 2)]}
+
+
+def summary_rows(runs: list[dict], jobs: int) -> list[dict]:
+    """Median and range of each quantity over the runs."""
+    import statistics
+
+    def stat(name, values, note):
+        return results.row(name, statistics.median(values), runs=len(values),
+                           spread=(min(values), max(values)), note=note)
+
+    loads = "; ".join(f"{r['load'][0]:.1f} before, {r['load'][1]:.1f} after" for r in runs)
+    rows = [stat("fresh build, wall", [r["fresh"] for r in runs],
+                 f"no execution cache, empty design cache, HTML from scratch, {jobs} jobs; "
+                 f"goal <= 360 s at paper fidelity; 1-min load per run: {loads}"),
+            stat("fresh build, CPU of all its processes", [r["fresh_cpu"] for r in runs],
+                 "user + system"),
+            stat("rebuild after a prose edit, wall", [r["rebuild"] for r in runs],
+                 f"one sentence added to {EDITED}; goal <= 30 s")]
+    stems = sorted(runs[0]["kernels"], key=lambda k: -runs[0]["kernels"][k])
+    rows += [stat(f"kernel CPU, {stem}", [r["kernels"][stem] for r in runs], "")
+             for stem in stems]
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fidelity", default="paper", choices=("ci", "paper"))
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--runs", type=int, default=3, help="fresh builds to take the median of")
+    ap.add_argument("--root", type=Path, default=None, help="scratch folder (default: a temporary one)")
+    args = ap.parse_args(argv)
+    if args.runs < 1:
+        ap.error("--runs must be at least 1")
+    root = (args.root or Path(tempfile.mkdtemp(prefix="saf-book-bench-"))).resolve()
+    started = results.context()
+    runs = [measure_once(root, args.fidelity, args.jobs) for _ in range(args.runs)]
+    path = results.record("book_build.json", f"{args.fidelity} fidelity", started,
+                          summary_rows(runs, args.jobs),
+                          f"python tools/bench_book.py --fidelity {args.fidelity} "
+                          f"--runs {args.runs}")
+    print(f"[bench] results in {path}")
     return 0
 
 

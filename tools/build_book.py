@@ -94,6 +94,8 @@ def stage(root: Path, fresh: bool = False, source: Path = REPO) -> Path:
         if src.is_dir() or {".ipynb_checkpoints", "__pycache__"} & set(rel.parts):
             continue
         wanted[staging / rel] = src.read_bytes()
+        if rel == PERFORMANCE_PAGE:
+            wanted[staging / rel] = performance_page(src.read_text()).encode()
     modules = ensure_node_modules()
     vendor = staging / "_vendor" / "vendor"
     for src, dst in VENDOR:
@@ -120,6 +122,83 @@ def stage(root: Path, fresh: bool = False, source: Path = REPO) -> Path:
         if old not in keep:
             old.unlink()
     return staging
+
+
+# ---------------------------------------------------------------------------------------
+# The Performance page: the committed benchmark results (benchmarks/results/), rendered
+# ---------------------------------------------------------------------------------------
+PERFORMANCE_PAGE = Path("book") / "performance.md"
+RESULTS_DIR = REPO / "benchmarks" / "results"
+_UNITS = ((1.0, "s"), (1e-3, "ms"), (1e-6, "µs"))
+
+
+def _quantity(value, unit: str) -> str:
+    if value is None:
+        return "–"
+    if unit == "s":
+        for scale, name in _UNITS:
+            if abs(value) >= scale or name == "µs":
+                return f"{value / scale:.3g} {name}"
+    return f"{value:.3g} {unit}" if unit else f"{value:.3g}"
+
+
+def _spread(row: dict) -> str:
+    lo_hi = row.get("spread")
+    if not lo_hi or None in lo_hi:
+        return ""
+    unit = "" if row.get("ratio") is not None and row["name"].endswith("vs 1") else row["unit"]
+    return f" ({_quantity(lo_hi[0], unit)} – {_quantity(lo_hi[1], unit)})"
+
+
+def _conditions(entry: dict) -> str:
+    m = entry.get("machine", {})
+    load = f"{entry['load_start'][0]:.1f} at the start, {entry['load_end'][0]:.1f} at the end"
+    return (f"{entry['date']}, commit `{entry['commit']}`, {m.get('cores')} cores "
+            f"({m.get('cpu') or m.get('system')}), Python {m.get('python')}; 1-min load "
+            f"average {load}")
+
+
+def performance_tables(results_dir: Path = RESULTS_DIR) -> str:
+    """Markdown: one table per benchmark module of the committed results files."""
+    import json
+
+    parts = []
+    for file, title in (("book_build.json", "Book build (`make bench-book`)"),
+                        ("latest.json", "Benchmarks (`make bench`)")):
+        path = results_dir / file
+        if not path.exists():
+            parts.append(f"## {title}
+
+No results committed yet: run the command.
+")
+            continue
+        parts.append(f"## {title}
+")
+        for key, entry in json.loads(path.read_text())["modules"].items():
+            lines = [f"### `{key}`
+", f"Measured {_conditions(entry)}. "
+                     f"Command: `{entry['command']}`.
+",
+                     "| what | measured (median, range) | runs | baseline | ratio | notes |",
+                     "|---|---|---:|---|---:|---|"]
+            for row in entry["rows"]:
+                scaling = row["name"].endswith("vs 1")
+                ratio = "–" if row.get("ratio") is None else f"{row['ratio']:.3g}"
+                measured = _quantity(row["value"], row["unit"])
+                spread = f" (ratio {row['spread'][0]:.2f}–{row['spread'][1]:.2f})" if (
+                    scaling and row.get("spread")) else _spread(row)
+                note = row.get("note", "").replace("|", "/").strip()
+                lines.append(f"| {row['name']} | {measured}{spread} | {row.get('runs', 1)} | "
+                             f"{_quantity(row.get('baseline'), row['unit'])} | {ratio} | {note} |")
+            parts.append("\n".join(lines) + "\n")
+    return "\n".join(parts)
+
+
+def performance_page(text: str, results_dir: Path = RESULTS_DIR) -> str:
+    """The Performance page's source with its placeholder replaced by the tables."""
+    if "<!-- PERFORMANCE -->" not in text:
+        raise SystemExit(f"{PERFORMANCE_PAGE} lacks the <!-- PERFORMANCE --> placeholder")
+    return text.replace("<!-- PERFORMANCE -->", performance_tables(results_dir))
 
 
 def source_copy(staging: Path, page: Path) -> Path:

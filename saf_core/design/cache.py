@@ -33,8 +33,8 @@ DESIGN_FINGERPRINT = disk_cache.source_fingerprint(
 def memoized(design):
     """Cache designs by their (hashable) arguments; each call still returns a new Chain.
 
-    A design costs 0.2-1 s of CPU (2-4 masses, measured 2026-12-17) and notebooks and
-    sweep workers ask for the same parameter points again and again.  Two layers hold only the numbers (so callers cannot alias
+    A design costs a fraction of a second to a second of CPU (2-4 masses; the
+    benchmarks' ``design_for_q`` row) and notebooks and sweep workers ask for the same parameter points again and again.  Two layers hold only the numbers (so callers cannot alias
     each other's chains), failures included: an in-process LRU and a disk cache
     (:mod:`saf_core._util.disk_cache`) keyed by the arguments and this module's source.
     """

@@ -48,11 +48,13 @@ that keeps the margin is the one ``"off"`` returns; the screen only rejects it w
 pair lies inside its locking width, so every ``"off"`` design that passes is kept
 bitwise.
 
-``screen="off"`` is the designer before the screen, bitwise (the margin is the only
+``screen="off"`` skips the screen (the margin is then the only
 resonance rule, down to 2 % from odd integers); the book keeps it where a chapter
 studies what that designer returned (chapter 7's longer chains, on which the
-independent-phase criterion is put to the test) and where only the averaged flow is
-drawn, which depends on the chain only through ``q`` or ``q~`` (the slider frames).
+independent-phase criterion is put to the test) and chapter 4's Table 2 check, which
+looks at the averaged flow only.  Where only that flow is drawn (it depends on the chain
+only through ``q`` or ``q~``), :func:`saf_core.chain_for_q` builds a chain without any
+search (the slider frames).
 
 Method: targets and constraints are expressed in log parameters, where ``q`` and
 ``q~`` depend smoothly on the parameters through the eigenvalues and the tip
@@ -62,10 +64,8 @@ polished by SLSQP, minimising the skew along the manifold while keeping every
 frequency ratio inside the resonance-free band it started in; a final minimum-norm
 Newton step brings the targets to machine precision.  The least skewed candidate
 that passes an explicit check on the finished :class:`Chain` is returned.  The
-screen costs one locked-state search per examined pair (measured 2026-12-17, kernels
-compiled: 0.16-0.33 s of CPU per screened 3-DOF chain under sign forcing and 0.5-0.6 s
-per 4-DOF chain under Heaviside forcing, about half a design), so it runs last, on the
-least skewed candidates first, and stops at the first clear one.
+screen costs one locked-state search per examined pair (about half a design), so it
+runs last, on the least skewed candidates first, and stops at the first clear one.
 """
 from __future__ import annotations
 
@@ -284,8 +284,7 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         return the chain ``"off"`` would and warn (``AveragingValidityWarning``, naming
         the locked pairs), so that every target stays reachable.  ``"require"``: the
         same without the fallback (:class:`DesignError`).  ``"off"``: the margin is the
-        only resonance rule and stops at 2 % from odd integers -- the designer before
-        the screen, bitwise.
+        only resonance rule and stops at 2 % from odd integers.
     n_starts : int, optional
         Number of deterministic starts of the search (the first is the uniform chain).
     seed : int, optional
