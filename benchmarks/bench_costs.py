@@ -29,13 +29,14 @@ _simulate_module = sys.modules["saf_core.simulation.simulate"]
 
 
 def _per_call(fn, n, repeat=5):
-    best = np.inf
+    """Median over ``repeat`` rounds of the mean time per call in a round of ``n`` calls."""
+    rounds = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         for _ in range(n):
             fn()
-        best = min(best, (time.perf_counter() - t0) / n)
-    return best
+        rounds.append((time.perf_counter() - t0) / n)
+    return float(np.median(rounds))
 
 
 def _overhead_rows():

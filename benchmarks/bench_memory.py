@@ -42,11 +42,11 @@ def _measure(span: float, keep: bool) -> dict:
 def run():
     base = _measure(10.0, True)
     rows = [{"name": "simulate memory: baseline (import + JIT + 10 span)",
-             "value": base["peak_mb"],
+             "value": base["peak_mb"], "unit": "MB",
              "note": f"peak RSS {base['peak_mb']:.0f} MB"}]
     long = _measure(1e8, False)
     rows.append({"name": "simulate memory: 1e8 span, 1000 t_eval, no switch times",
-                 "value": long["peak_mb"],
+                 "value": long["peak_mb"], "unit": "MB",
                  "note": (f"peak RSS {long['peak_mb']:.0f} MB (baseline {base['peak_mb']:.0f} MB, "
                           f"+{long['peak_mb'] - base['peak_mb']:.0f} MB) for {long['switches']:.3g} "
                           f"switches in {long['seconds']:.1f} s, {long['points']} points, "
@@ -54,7 +54,7 @@ def run():
                           f"{'OK' if long['peak_mb'] < 200 else 'MISSED'}")})
     kept = _measure(1e6, True)
     rows.append({"name": "simulate memory: 1e6 span keeping switch times",
-                 "value": kept["peak_mb"],
+                 "value": kept["peak_mb"], "unit": "MB",
                  "note": (f"peak RSS {kept['peak_mb']:.0f} MB for {kept['switches']:.3g} switch "
                           f"times (+{kept['peak_mb'] - base['peak_mb']:.0f} MB over baseline)")})
     return rows

@@ -2,7 +2,7 @@
 
 The 2-DOF near-1:1 chain of tests/test_resonant_simulation.py (omega_2/omega_1 = 1.05,
 q = 1.5): the sign-forcing 1:1 closed form, the general root-based p:r path (3:1 on a
-chain with omega_2/omega_1 = 3.05) and the Heaviside 1:1 path, each per call (best of
+chain with omega_2/omega_1 = 3.05) and the Heaviside 1:1 path, each per call (median of
 repeats), with the ratio to ``SlowFlow.rhs`` of the same chain and forcing.
 """
 from __future__ import annotations
@@ -10,15 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 import saf_core as saf
-from benchmarks.bench_slowflow import best_time
+from benchmarks.bench_slowflow import median_time
 
 
 def _row(name, chain, forcing, ratio, A):
     flow = saf.ResonantSlowFlow(chain, forcing, (1, 2), ratio)
     slow = saf.SlowFlow(chain, forcing)
-    t_res = best_time(lambda: flow.rhs(A, 1.3), repeat=200)
-    t_sf = best_time(lambda: slow.rhs(A), repeat=200)
-    return dict(name=name, value=t_res, baseline=t_sf, ratio=t_res / t_sf,
+    t_res = median_time(lambda: flow.rhs(A, 1.3), repeat=200)
+    t_sf = median_time(lambda: slow.rhs(A), repeat=200)
+    return dict(name=name, value=t_res, baseline=t_sf, ratio=t_sf / t_res,
                 note=(f"{t_res * 1e6:.1f} us/eval ({flow.method}); SlowFlow.rhs {t_sf * 1e6:.1f} us "
                       f"({slow.method}); resonant/independent {t_res / t_sf:.2f}x"))
 

@@ -37,25 +37,26 @@ def grid_average(a, points):
     return total / points**n
 
 
-def best_time(fn, repeat=5):
-    best = np.inf
+def median_time(fn, repeat=5):
+    """Median seconds of ``repeat`` calls (the machine is shared: the median, not the best)."""
+    times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
 def run():
     rows = []
     a4 = np.array([1.0, 0.8, 0.6, 0.4])
     exact = sign_average(a4, nodes=40)
-    t_general = best_time(lambda: sign_average(a4), repeat=20)
+    t_general = median_time(lambda: sign_average(a4), repeat=20)
     err_general = np.abs(sign_average(a4) - exact).max()
     sizes = np.array([12, 20, 32, 48])
     errors, costs = [], []
     for m in sizes:
-        costs.append(best_time(lambda m=m: grid_average(a4, int(m)), repeat=2))
+        costs.append(median_time(lambda m=m: grid_average(a4, int(m)), repeat=2))
         errors.append(np.abs(grid_average(a4, int(m)) - exact).max())
     slope, intercept = np.polyfit(np.log(sizes), np.log(errors), 1)
     needed = float(np.exp((np.log(TARGET) - intercept) / slope))
@@ -65,12 +66,12 @@ def run():
                            f"~{needed:.0f}^4 points for {TARGET:g} (error ~ N^{slope:.2f}), "
                            f"~{t_grid:.3g} s -> ratio {t_grid / t_general:.3g}x (goal >= 1000x, < 1 ms)")))
     a3 = np.array([1.0, 0.7, 0.5])
-    t3 = best_time(lambda: sign_average(a3), repeat=20)
+    t3 = median_time(lambda: sign_average(a3), repeat=20)
     rows.append(dict(name="rhs n=3 general path", value=t3, baseline=np.nan, ratio=np.nan,
                      note=f"{t3 * 1e3:.2f} ms/eval"))
     a2 = np.array([1.0, 0.3])
-    t2q = best_time(lambda: sign_average(a2), repeat=50)
-    t2c = best_time(lambda: sign_average_two_modes(*a2), repeat=50)
+    t2q = median_time(lambda: sign_average(a2), repeat=50)
+    t2c = median_time(lambda: sign_average_two_modes(*a2), repeat=50)
     rows.append(dict(name="rhs n=2 closed form vs general", value=t2c, baseline=t2q, ratio=t2q / t2c,
                      note=f"closed form {t2c * 1e6:.1f} us, general {t2q * 1e6:.1f} us, ratio {t2q / t2c:.1f}x"))
     rows += scaling_rows() + jacobian_rows() + critical_rows()

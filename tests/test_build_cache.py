@@ -111,3 +111,26 @@ def test_schedule_starts_the_longest_notebooks_first(bb, tmp_path):
     for seconds, stem in enumerate(stems, start=1):
         cache.put(stem, "k", run, tmp_path / "none.json", float(seconds))
     assert bb.schedule(stems, cache) == stems[::-1]
+
+
+def test_performance_page_renders_the_results_files(bb, tmp_path):
+    """The page shows every row with its value, range, baseline and the run's conditions;
+    without results it says so instead of failing the build."""
+    import json
+
+    entry = {"date": "D", "commit": "abc123", "machine": {"cores": 2, "cpu": "X", "python": "3"},
+             "load_start": [1.5, 1, 1], "load_end": [2.5, 1, 1], "command": "cmd",
+             "rows": [{"name": "one run", "value": 0.00123, "unit": "s", "baseline": 2.0,
+                       "ratio": 1626.0, "runs": 5, "spread": [0.0011, 0.0015], "note": "n|b"},
+                      {"name": "sweep, 2 workers vs 1", "value": 2.0, "unit": "s",
+                       "baseline": 3.4, "ratio": 1.7, "runs": 3, "spread": [1.36, 2.21],
+                       "note": ""}]}
+    (tmp_path / "latest.json").write_text(json.dumps({"modules": {"bench_x": entry}}))
+    page = bb.performance_page("# P\n\n<!-- PERFORMANCE -->\n", tmp_path)
+    assert "<!-- PERFORMANCE -->" not in page
+    assert "| one run | 1.23 ms (1.1 ms – 1.5 ms) | 5 | 2 s | 1.63e+03 | n/b |" in page
+    assert "(ratio 1.36–2.21)" in page
+    assert "commit `abc123`" in page and "load average 1.5 at the start, 2.5 at the end" in page
+    assert "No results committed yet" in page                     # book_build.json absent
+    with pytest.raises(SystemExit, match="placeholder"):
+        bb.performance_page("# no placeholder\n", tmp_path)

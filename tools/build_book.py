@@ -143,11 +143,13 @@ def _quantity(value, unit: str) -> str:
 
 
 def _spread(row: dict) -> str:
+    """The range of the runs; for a scaling row (2 workers against 1), of the ratios."""
     lo_hi = row.get("spread")
     if not lo_hi or None in lo_hi:
         return ""
-    unit = "" if row.get("ratio") is not None and row["name"].endswith("vs 1") else row["unit"]
-    return f" ({_quantity(lo_hi[0], unit)} – {_quantity(lo_hi[1], unit)})"
+    if row["name"].endswith("vs 1"):
+        return f" (ratio {lo_hi[0]:.2f}–{lo_hi[1]:.2f})"
+    return f" ({_quantity(lo_hi[0], row['unit'])} – {_quantity(lo_hi[1], row['unit'])})"
 
 
 def _conditions(entry: dict) -> str:
@@ -167,28 +169,19 @@ def performance_tables(results_dir: Path = RESULTS_DIR) -> str:
                         ("latest.json", "Benchmarks (`make bench`)")):
         path = results_dir / file
         if not path.exists():
-            parts.append(f"## {title}
-
-No results committed yet: run the command.
-")
+            parts.append(f"## {title}\n\nNo results committed yet: run the command.\n")
             continue
-        parts.append(f"## {title}
-")
+        parts.append(f"## {title}\n")
         for key, entry in json.loads(path.read_text())["modules"].items():
-            lines = [f"### `{key}`
-", f"Measured {_conditions(entry)}. "
-                     f"Command: `{entry['command']}`.
-",
+            lines = [f"### `{key}`\n", f"Measured {_conditions(entry)}. "
+                     f"Command: `{entry['command']}`.\n",
                      "| what | measured (median, range) | runs | baseline | ratio | notes |",
                      "|---|---|---:|---|---:|---|"]
             for row in entry["rows"]:
-                scaling = row["name"].endswith("vs 1")
                 ratio = "–" if row.get("ratio") is None else f"{row['ratio']:.3g}"
-                measured = _quantity(row["value"], row["unit"])
-                spread = f" (ratio {row['spread'][0]:.2f}–{row['spread'][1]:.2f})" if (
-                    scaling and row.get("spread")) else _spread(row)
                 note = row.get("note", "").replace("|", "/").strip()
-                lines.append(f"| {row['name']} | {measured}{spread} | {row.get('runs', 1)} | "
+                lines.append(f"| {row['name']} | {_quantity(row['value'], row['unit'])}"
+                             f"{_spread(row)} | {row.get('runs', 1)} | "
                              f"{_quantity(row.get('baseline'), row['unit'])} | {ratio} | {note} |")
             parts.append("\n".join(lines) + "\n")
     return "\n".join(parts)
