@@ -13,7 +13,7 @@ searches for (about half a second per 3-DOF design, against a few hundred micros
 here).
 
 Construction (the classical one for a fixed-free spring-mass chain, see e.g. Gladwell,
-*Inverse Problems in Vibration*, ch. 4): the mass-scaled stiffness matrix
+*Inverse Problems in Vibration*): the mass-scaled stiffness matrix
 ``J = M^-1/2 K M^-1/2`` is a Jacobi matrix with eigenvalues ``omega_i^2`` whose unit
 eigenvectors have last entries ``sqrt(m_n) Phi_ni``.  Lanczos' recursion on
 ``diag(omega^2)`` started from those entries returns ``J`` (in reverse order, with full
