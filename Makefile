@@ -14,7 +14,7 @@ NODE_STAMP := node_modules/.package-lock.json
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,book,parquet,distributed]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,book,parquet,distributed,cluster]'
 	# ipykernel 7 logs a TCP-encryption warning at every start and a KeyboardInterrupt
 	# note when papermill shuts a kernel down; cell errors still reach papermill.
 	mkdir -p $(VENV)/etc/ipython
@@ -64,6 +64,7 @@ bench-book: $(STAMP) $(NODE_STAMP)
 
 # The paper's maps recomputed by simulation: book/data/maps_*.parquet (+ .json settings),
 # committed and read by chapters 4 and 5. Resumable. MAPS=ci: a coarse grid in _build/maps-ci.
+# `saf maps` does the work: SAF_SCHEDULER=tcp://HOST:PORT runs the cells on a dask cluster.
 MAPS ?= full
 maps: $(STAMP)
 	$(PY) tools/make_maps.py --fidelity $(MAPS)

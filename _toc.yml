@@ -18,5 +18,6 @@ parts:
       - file: book/reproduction_status
       - file: book/execution_times
       - file: book/performance
+      - file: book/cluster
       - file: book/api
       - file: book/bibliography

@@ -85,3 +85,6 @@ from .orbits.maps import exact_stability_map
 __all__ += ["NoOrbitError", "OrbitBranch", "PeriodicOrbit", "PeriodicOrbits", "StabilityChange",
             "continue_orbit", "exact_stability_code", "exact_stability_map", "exact_threshold",
             "periodic_orbit", "periodic_orbits"]
+from .studies.cluster import ClusterError, SchedulerLost, connect_scheduler
+
+__all__ += ["ClusterError", "SchedulerLost", "connect_scheduler"]

@@ -8,6 +8,13 @@ Subcommands::
     saf basins --q 1.14 1.19 --beta 0.02 --eps 0.02 --n-ics 200
     saf sweep  --axis 0.1 3 4 --axis 0.1 3 4 --beta 0.02 --n-ics 100 --out results.parquet
     saf orbit  --q 1.067 0.422 --beta 0.02      (exact cycles and Floquet multipliers)
+    saf maps   --fidelity ci --planes sign --out-dir maps/
+    saf maps   --fidelity full --scheduler tcp://node017:8786       (on a dask cluster)
+
+``sweep`` and ``maps`` run their points on a local process pool (``--workers``), or on
+a dask cluster: ``--scheduler tcp://HOST:PORT`` or, when it is not given, the
+``SAF_SCHEDULER`` environment variable (``--scheduler local`` ignores it).  The client
+(this process) alone writes the store; see ``saf_core.studies.cluster``.
 
 A chain is given either physically (``--masses``/``--stiffnesses``) or by its modal
 ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed with
@@ -15,9 +22,11 @@ ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed 
 apart, which the averaged predictions need; ``--screen`` sets the designer's
 locking-width screen: ``prefer``, the default, ``require`` or ``off``).
 
-Exit codes: 0 done; 2 a bad argument (one line on stderr naming it, no usage block);
-1 an I/O failure (damaged or unwritable store, full disk; one line); 130 interrupted
-by Ctrl-C (one line; a sweep keeps its finished points and resumes when run again).
+Exit codes: 0 done; 2 a bad argument (one line on stderr naming it, no usage block;
+also an unreachable scheduler or workers that differ from this client);
+1 an I/O failure (damaged or unwritable store, full disk, the scheduler lost mid-run;
+one line); 130 interrupted by Ctrl-C (one line; a sweep or map keeps its finished
+points and resumes when run again).
 No traceback is printed.
 """
 from __future__ import annotations
@@ -254,8 +263,9 @@ def cmd_sweep(args, out):
                             design=_design_options(args))
     study = CodeStudy() if args.study == "code" else BasinStudy(n_ics=args.n_ics,
                                                                 seed=args.seed)
-    df = sweep(grid, build, study, n_workers=args.workers, store=args.out,
-               overwrite=args.overwrite, progress=not args.no_progress)
+    with _cluster(args, out) as client:
+        df = sweep(grid, build, study, executor=client, n_workers=args.workers,
+                   store=args.out, overwrite=args.overwrite, progress=not args.no_progress)
     print(df.to_string(index=False, float_format=lambda v: f"{v:.4g}"), file=out)
     print(f"{len(df)} points in {args.out}", file=out)
     return 0
@@ -295,6 +305,100 @@ def cmd_orbit(args, out):
     print(f"exact stability code: {saf.exact_stability_code(ch, forcing)} "
           f"(averaged, Tables 1-3: {saf.stability_code(ch, forcing)}; N = no cycle)", file=out)
     return 0
+
+
+#: Grid of ``saf maps --fidelity full`` (the book's maps; ``ci``: ``CI_GRID``).
+MAP_GRIDS = {"full": {"n_cells": 30, "n_ics": 200}}
+
+
+def cmd_maps(args, out):
+    import time
+
+    from .studies.simulated_maps import CI_GRID, MapSettings, agreement_summary, simulated_map
+    from .studies.store import store_path
+
+    folder = args.out_dir
+    stores = {plane: store_path(f"{folder}/maps_{plane}.parquet", "out_dir")
+              for plane in args.planes}
+    settings = {}
+    for plane in args.planes:
+        grid = dict(CI_GRID[plane]) if args.fidelity == "ci" else dict(MAP_GRIDS["full"])
+        grid.update({k: v for k, v in (("n_cells", args.n_cells), ("n_ics", args.n_ics))
+                     if v is not None})
+        settings[plane] = MapSettings.for_plane(plane, **grid)
+    with _cluster(args, out) as client:
+        for plane in args.planes:
+            start = time.perf_counter()
+            frame = simulated_map(settings[plane], store=stores[plane], executor=client,
+                                  n_workers=args.workers, progress=not args.no_progress)
+            print(f"{plane}: {len(frame)} cells in {time.perf_counter() - start:.1f} s "
+                  f"({stores[plane]});", agreement_summary(frame), file=out, flush=True)
+    return 0
+
+
+class _cluster:
+    """``with _cluster(args, out) as client``: None (the local pool) or a checked client
+    of ``--scheduler`` / ``SAF_SCHEDULER``, closed at the end."""
+
+    def __init__(self, args, out):
+        import os
+
+        self.address = args.scheduler or os.environ.get("SAF_SCHEDULER", "").strip() or None
+        if self.address == "local":
+            self.address = None
+        if self.address is not None and args.workers is not None:
+            raise ValueError("`workers` counts local processes: give --workers or "
+                             "--scheduler (SAF_SCHEDULER), not both (--scheduler local "
+                             "ignores SAF_SCHEDULER)")
+        self.timeout, self.out, self.client = args.scheduler_timeout, out, None
+
+    def __enter__(self):
+        if self.address is None:
+            return None
+        from .studies.cluster import connect_scheduler, describe_cluster
+
+        _silence_dask_logging()
+        try:
+            self.client = connect_scheduler(self.address, timeout=self.timeout)
+            print(describe_cluster(self.client), file=self.out, flush=True)
+        except BaseException:
+            self.__exit__()
+            raise
+        return self.client
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            try:
+                self.client.close(timeout=self.timeout)
+            except Exception:  # noqa: BLE001 - a lost scheduler: nothing left to close
+                pass
+            self.client = None
+        return False
+
+
+def _silence_dask_logging():
+    """dask's own log lines (tracebacks of a lost connection, also from its background
+    thread after the client is closed) would bury the one line main() prints: the
+    process that runs the CLI does not show them."""
+    import logging
+
+    try:
+        import distributed  # noqa: F401 - creates its loggers
+    except ImportError:     # connect_scheduler says what to install
+        return
+
+    names = ["distributed", "tornado", "asyncio"]
+    names += [n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+def _add_scheduler(p):
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the points on this dask scheduler's workers (default: "
+                        "$SAF_SCHEDULER, else local processes; 'local' ignores it)")
+    p.add_argument("--scheduler-timeout", type=_finite_float, default=10.0, metavar="S",
+                   help="seconds to wait for the scheduler and a first worker (10)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -350,12 +454,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-ics", type=int, default=100, help="basins: initial conditions per point")
     p.add_argument("--seed", type=int, default=0, help="basins: random seed (0)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    _add_scheduler(p)
     p.add_argument("--out", default="results.parquet",
                    help="store (.parquet or .csv) in an existing folder; resumed if it exists")
     p.add_argument("--overwrite", action="store_true",
                    help="discard an existing store (e.g. made with other settings)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("maps", help="the paper's stability maps recomputed by simulation")
+    p.add_argument("--fidelity", choices=("full", "ci"), default="full",
+                   help="full: the book's 30 x 30 x 200 maps; ci: the ci build's coarse grids")
+    p.add_argument("--planes", nargs="+", choices=("sign", "heaviside"),
+                   default=["sign", "heaviside"], help="which maps (both)")
+    p.add_argument("--n-cells", type=int, default=None, help="cells per axis (the fidelity's)")
+    p.add_argument("--n-ics", type=int, default=None,
+                   help="initial conditions per cell (the fidelity's)")
+    p.add_argument("--out-dir", default=".",
+                   help="existing folder of the stores maps_PLANE.parquet (+ .json settings)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    _add_scheduler(p)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_maps)
     return parser
 
 
@@ -375,7 +495,8 @@ def main(argv=None, out=None) -> int:
     except (ValueError, TypeError) as exc:   # saf_core's argument errors, incl. DesignError
         return fail(2, "error: ", exc)
     except KeyboardInterrupt:
-        kept = " (finished points are kept in the store)" if args.command == "sweep" else ""
+        kept = {"sweep": " (finished points are kept in the store)",
+                "maps": " (finished cells are kept in the stores)"}.get(args.command, "")
         return fail(130, f"interrupted{kept}")
     except MemoryError:
         return fail(1, "error: out of memory (a smaller grid or fewer initial conditions?)")

@@ -1,10 +1,13 @@
-"""Recompute the paper's stability maps by simulation (``make maps``).
+"""Recompute the paper's stability maps by simulation (``make maps``): ``saf maps`` with
+the repository's folders.
 
 ``--fidelity full`` writes the stores the book reads, ``book/data/maps_sign.parquet``
 and ``book/data/maps_heaviside.parquet``, each with its settings in a ``.json`` next to
 it (commit both).  ``--fidelity ci`` computes the coarse grid of the ci build
 (``saf_core.studies.simulated_maps.CI_GRID``, also what chapters 4 and 5 compute at
-``FIDELITY=ci``) into ``_build/maps-ci/``.
+``FIDELITY=ci``) into ``_build/maps-ci/``.  Every other option is ``saf maps``'s
+(``saf maps --help``), e.g. ``--scheduler tcp://HOST:PORT`` (or ``SAF_SCHEDULER``) to
+run the cells on a dask cluster.
 Runs are resumable: interrupt and rerun the same command to finish the missing cells.
 Designs are cached on disk (``SAF_CACHE_DIR``), so a rerun after a code change that
 leaves the design module alone only re-simulates.
@@ -12,39 +15,24 @@ leaves the design module alone only re-simulates.
 from __future__ import annotations
 
 import argparse
-import time
+import sys
 from pathlib import Path
 
-from saf_core import MapSettings, simulated_map
-from saf_core.studies.simulated_maps import CI_GRID, agreement_summary
+from saf_core.cli import main as saf_main
 
 REPO = Path(__file__).resolve().parents[1]
-GRIDS = {
-    "full": {"sign": {"n_cells": 30, "n_ics": 200}, "heaviside": {"n_cells": 30, "n_ics": 200}},
-    "ci": CI_GRID,
-}
+OUT_DIRS = {"full": REPO / "book" / "data", "ci": REPO / "_build" / "maps-ci"}
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--fidelity", choices=sorted(GRIDS), default="full")
-    parser.add_argument("--planes", nargs="+", choices=("sign", "heaviside"),
-                        default=["sign", "heaviside"])
-    parser.add_argument("--workers", type=int, default=None,
-                        help="worker processes (default: all cores)")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--fidelity", choices=sorted(OUT_DIRS), default="full")
     parser.add_argument("--out-dir", type=Path, default=None)
-    args = parser.parse_args(argv)
-    out = args.out_dir or (REPO / "book" / "data" if args.fidelity == "full"
-                           else REPO / "_build" / "maps-ci")
+    known, rest = parser.parse_known_args(argv)
+    out = known.out_dir or OUT_DIRS[known.fidelity]
     out.mkdir(parents=True, exist_ok=True)
-    for plane in args.planes:
-        settings = MapSettings.for_plane(plane, **GRIDS[args.fidelity][plane])
-        start = time.perf_counter()
-        frame = simulated_map(settings, store=out / f"maps_{plane}.parquet",
-                              n_workers=args.workers)
-        print(f"{plane}: {len(frame)} cells in {time.perf_counter() - start:.1f} s;",
-              agreement_summary(frame), flush=True)
-    return 0
+    return saf_main(["maps", "--fidelity", known.fidelity, "--out-dir", str(out), *rest])
 
 
 if __name__ == "__main__":

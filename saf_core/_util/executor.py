@@ -34,7 +34,7 @@ def _stop_now(executor):
         proc.join(timeout=5)
 
 
-class _TerminateAsExit:
+class TerminateAsExit:
     """While an own pool runs in the main thread, SIGTERM unwinds like Ctrl-C (so the
     pool is stopped and stores are closed) and then exits with status 143."""
 
@@ -76,7 +76,7 @@ def executor_for(executor, default_type, n_workers: int):
     if not hasattr(executor, "submit"):
         raise ValueError("`executor` must be a concurrent.futures.Executor or a dask Client")
     try:
-        with _TerminateAsExit() if own else _NoSignals():
+        with TerminateAsExit() if own else _NoSignals():
             yield executor
     except BaseException:
         if own:

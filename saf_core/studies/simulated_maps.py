@@ -71,6 +71,7 @@ from ..design.search import DEFAULT_SCREEN, SCREEN_MODES
 from ..averaging.axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from ..model.forcing import HeavisideForcing, SignForcing
 from ..resonance.screen import locking_screen
+from .cluster import is_dask_client, worker_count
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 
 #: A frequency ratio within this relative distance of a harmonic (see
@@ -493,7 +494,8 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
             "settings": settings.to_dict(), "cells": int(len(frame)),
             "last_run_seconds": round(time.perf_counter() - start, 1),
             "last_run_cpu_seconds": round(_cpu_seconds() - cpu, 1) if executor is None else None,
-            "last_run_workers": n_workers or os.cpu_count(),
+            "last_run_workers": (worker_count(executor) if is_dask_client(executor)
+                                 else n_workers or os.cpu_count()),
             "last_run_load_average": [load, _load_average()],
             "last_run_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M"),
             "computed_with": _code_version(),

@@ -7,9 +7,10 @@ point (temporary file + :func:`os.replace`), so an interrupted sweep loses nothi
 and, run again with the same store, computes only the missing points.
 
 ``executor`` is any :class:`concurrent.futures.Executor` (the default is a local
-process pool); a ``dask.distributed.Client`` is accepted too (its
-``get_executor()`` is used), which runs the points on a cluster.  ``build`` and
-``study`` must then be picklable -- the callables below are.
+process pool) or a ``dask.distributed.Client``, which runs the points on a cluster in
+batches, its workers checked and warmed first (``saf_core.studies.cluster``; the client
+writes the store, once per finished batch).  ``build`` and ``study`` must then be
+picklable -- the callables below are.
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ import os
 from collections.abc import Mapping
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -29,6 +31,7 @@ from ..resonance.screen import stability_code
 from ..model.forcing import HeavisideForcing, SignForcing
 
 from .._util.executor import executor_for
+from .cluster import is_dask_client, run_on_cluster
 from .store import (StoreError, StoreLock, identity_differences, jsonable,
                      read_store_with_identity, remove_stale_temporaries, store_path, write_store)
 # A sweep's results are read back with ``read_store``: part of this module's public API.
@@ -321,7 +324,8 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     executor : concurrent.futures.Executor or dask.distributed.Client, optional
         Default: a local :class:`~concurrent.futures.ProcessPoolExecutor` with
         ``n_workers`` (default ``os.cpu_count()``) processes.  Results do not depend on
-        the executor (nor on BLAS thread settings).
+        the executor (nor on BLAS thread settings).  A dask client's workers must run the
+        same saf_core (checked when the sweep starts); see ``saf_core.connect_scheduler``.
     store : str or path or None
         ``.parquet``/``.pq`` or ``.csv`` file in an existing, writable folder; see
         :mod:`saf_core.studies.store` for the format.  It records the settings (builder and
@@ -342,8 +346,10 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     Notes
     -----
     Ctrl-C (``KeyboardInterrupt``) or SIGTERM stops the sweep and the workers of its
-    own process pool at once; finished points are in the store, and the sweep resumes
-    where it stopped when run again.
+    own process pool at once (on a dask cluster: cancels the sweep's tasks there);
+    finished points are in the store, and the sweep resumes where it stopped when run
+    again.  A dask worker that dies mid-task loses nothing (its points run on another
+    worker); a lost scheduler stops the sweep with ``SchedulerLost``.
 
     Examples
     --------
@@ -411,6 +417,18 @@ def _stored_rows(path, identity, names):
     return rows
 
 
+def _run_local(todo, build, study, executor, n_workers, record):
+    futures = {}
+    with executor_for(executor, ProcessPoolExecutor, n_workers or os.cpu_count() or 1) as pool:
+        try:
+            futures = {pool.submit(_evaluate, p, build, study): p for p in todo}
+            for fut in as_completed(futures):
+                record({futures[fut]: fut.result()})
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
 def _run(pts, build, study, names, executor, n_workers, path, identity, rows, progress):
     import pandas as pd
     from tqdm.auto import tqdm
@@ -424,29 +442,28 @@ def _run(pts, build, study, names, executor, n_workers, path, identity, rows, pr
         ordered = [rows[p] for p in dict.fromkeys(pts + list(rows)) if p in rows]
         return pd.DataFrame(ordered)
 
-    if todo:
-        futures = {}
-        with executor_for(executor, ProcessPoolExecutor, n_workers or os.cpu_count() or 1) as pool:
-            try:
-                futures = {pool.submit(_evaluate, p, build, study): p for p in todo}
-                with tqdm(total=len(pts), initial=len(pts) - len(todo), unit="point",
-                          disable=not progress, desc="sweep") as bar:
-                    for fut in as_completed(futures):
-                        p = futures[fut]
-                        row = fut.result()
-                        clash = [n for n in names if n in row]
-                        if clash:
-                            raise ValueError(f"`names` {clash} collide with columns the "
-                                             "study returns")
-                        rows[p] = {**dict(zip(names, p)), **row}
-                        if path is not None:
-                            try:
-                                write_store(frame(), path, identity)
-                            except OSError as exc:
-                                raise OSError(exc.errno, f"`store` {str(path)!r} could not "
-                                              f"be written ({exc.strerror})") from None
-                        bar.update(1)
-            finally:
-                for fut in futures:
-                    fut.cancel()
+    if not todo:
+        return frame().reset_index(drop=True)
+    with tqdm(total=len(pts), initial=len(pts) - len(todo), unit="point",
+              disable=not progress, desc="sweep") as bar:
+        def record(finished):
+            """Rows of finished points into ``rows`` and the store (one atomic write)."""
+            for p, row in finished.items():
+                clash = [n for n in names if n in row]
+                if clash:
+                    raise ValueError(f"`names` {clash} collide with columns the study returns")
+                rows[p] = {**dict(zip(names, p)), **row}
+            if path is not None:
+                try:
+                    write_store(frame(), path, identity)
+                except OSError as exc:
+                    raise OSError(exc.errno, f"`store` {str(path)!r} could not "
+                                  f"be written ({exc.strerror})") from None
+            bar.update(len(finished))
+
+        if is_dask_client(executor):
+            run_on_cluster(executor, todo, partial(_evaluate, build=build, study=study),
+                           getattr(study, "n_ics", None), record)
+        else:
+            _run_local(todo, build, study, executor, n_workers, record)
     return frame().reset_index(drop=True)

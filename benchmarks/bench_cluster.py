@@ -1,0 +1,116 @@
+"""Maps on a dask cluster: what the scheduler costs against a local process pool.
+
+Rows (``python -m benchmarks bench_cluster``), every one measured in this run on a
+cluster of this machine (``tools/loopback_cluster.py``: a ``dask scheduler`` and two
+``dask worker`` processes with one thread each, on 127.0.0.1):
+
+* **the 10 x 10 x 100 sign map** (designs cached beforehand, so both sides only
+  simulate): wall time on the 2-worker cluster against a local pool of 2 processes,
+  median of ``REPEATS`` runs each (alternating, so that a change of the machine's load
+  hits both), spread shown; the ratio is cluster / local, the scheduler's overhead;
+* the same map with **one cell per task** instead of the chosen batches, against the
+  chosen batches: what batching saves;
+* **tasks per second** the scheduler sustains: empty tasks submitted and collected as a
+  sweep does, against the rate the map needs with the chosen task size.
+"""
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from unittest import mock
+
+import saf_core.studies.cluster as cluster
+from saf_core.studies.simulated_maps import MapSettings, simulated_map
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from loopback_cluster import LoopbackCluster  # noqa: E402
+
+REPEATS = 3
+EMPTY_TASKS = 400
+SETTINGS = MapSettings.for_plane("sign", n_cells=10, n_ics=100)
+
+
+def _noop(x):
+    return x
+
+
+def _map_seconds(folder: Path, executor) -> float:
+    store = folder / f"map{time.monotonic_ns()}.parquet"
+    start = time.perf_counter()
+    simulated_map(SETTINGS, store, executor=executor, progress=False)
+    return time.perf_counter() - start
+
+
+def _spread(values) -> str:
+    return f"median {statistics.median(values):.1f} s (min {min(values):.1f}, max {max(values):.1f})"
+
+
+def _tasks_per_second(client) -> float:
+    from distributed import as_completed
+
+    start = time.perf_counter()
+    futures = [client.submit(_noop, i, pure=False) for i in range(EMPTY_TASKS)]
+    for fut in as_completed(futures, loop=client.loop):
+        fut.result()
+    return EMPTY_TASKS / (time.perf_counter() - start)
+
+
+def run():
+    with tempfile.TemporaryDirectory() as tmp, \
+            mock.patch.dict(os.environ, {"SAF_CACHE_DIR": str(Path(tmp) / "designs")}):
+        folder = Path(tmp)           # the design cache is inherited by every worker
+        with ProcessPoolExecutor(2) as pool:                 # designs into the cache
+            _map_seconds(folder, pool)
+        cluster_dir = folder / "cluster"
+        cluster_dir.mkdir()
+        started = time.perf_counter()
+        with LoopbackCluster(cluster_dir, n_workers=2) as loopback:
+            with cluster.connect_scheduler(loopback.address, timeout=60) as client:
+                return _compare(folder, client, time.perf_counter() - started)
+
+
+def _compare(folder, client, ready):
+    local, remote, single = [], [], []
+    load = os.getloadavg()[0]
+    for _ in range(REPEATS):
+        with ProcessPoolExecutor(2) as pool:
+            local.append(_map_seconds(folder, pool))
+        remote.append(_map_seconds(folder, client))
+    size = cluster.points_per_task(len(SETTINGS.points()), 2, SETTINGS.n_ics)
+    tasks = -(-len(SETTINGS.points()) // size)
+    saved = cluster.TASKS_PER_WORKER
+    cluster.TASKS_PER_WORKER = len(SETTINGS.points())        # one cell per task
+    try:
+        for _ in range(REPEATS):
+            single.append(_map_seconds(folder, client))
+    finally:
+        cluster.TASKS_PER_WORKER = saved
+    rate = statistics.median(_tasks_per_second(client) for _ in range(REPEATS))
+    load = (load + os.getloadavg()[0]) / 2
+    lm, rm, sm = (statistics.median(v) for v in (local, remote, single))
+    need = tasks / rm
+    return [
+        dict(name="map 10x10x100 sign: 2-worker dask cluster vs local pool", value=rm,
+             baseline=lm, ratio=rm / lm,
+             note=(f"cluster {_spread(remote)}, local 2 processes {_spread(local)}; "
+                   f"ratio {rm / lm:.2f} (load {load:.1f}); {size} cells per task "
+                   f"({tasks} tasks); cluster start + worker check and warm-up {ready:.1f} s")),
+        dict(name="map 10x10x100 sign on the cluster: 1 cell per task vs chosen", value=sm,
+             baseline=rm, ratio=sm / rm,
+             note=f"1 cell per task {_spread(single)}, {size} per task {_spread(remote)}"),
+        dict(name="scheduler: empty tasks per second (sustained)", value=rate,
+             baseline=need, ratio=rate / need,
+             note=(f"{rate:.0f} tasks/s ({1e3 / rate:.1f} ms per task), median of {REPEATS} "
+                   f"x {EMPTY_TASKS}; the map needs {need:.2f} tasks/s at {size} cells per "
+                   f"task: headroom x{rate / need:.0f}")),
+    ]
+
+
+if __name__ == "__main__":
+    for row in run():
+        print(f"{row['name']:<60} {row['note']}")
