@@ -20,7 +20,6 @@ import statistics
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from unittest import mock
 
@@ -35,14 +34,12 @@ EMPTY_TASKS = 400
 SETTINGS = MapSettings.for_plane("sign", n_cells=10, n_ics=100)
 
 
-def _noop(x):
-    return x
-
-
-def _map_seconds(folder: Path, executor) -> float:
+def _map_seconds(folder: Path, client=None) -> float:
+    """One map into a new store: on ``client``'s cluster, or the sweep's own pool of 2."""
     store = folder / f"map{time.monotonic_ns()}.parquet"
     start = time.perf_counter()
-    simulated_map(SETTINGS, store, executor=executor, progress=False)
+    simulated_map(SETTINGS, store, executor=client, n_workers=None if client else 2,
+                  progress=False)
     return time.perf_counter() - start
 
 
@@ -54,7 +51,8 @@ def _tasks_per_second(client) -> float:
     from distributed import as_completed
 
     start = time.perf_counter()
-    futures = [client.submit(_noop, i, pure=False) for i in range(EMPTY_TASKS)]
+    # a builtin: the workers unpickle it by name (this module is not on their path)
+    futures = [client.submit(abs, -i, pure=False) for i in range(EMPTY_TASKS)]
     for fut in as_completed(futures, loop=client.loop):
         fut.result()
     return EMPTY_TASKS / (time.perf_counter() - start)
@@ -64,8 +62,7 @@ def run():
     with tempfile.TemporaryDirectory() as tmp, \
             mock.patch.dict(os.environ, {"SAF_CACHE_DIR": str(Path(tmp) / "designs")}):
         folder = Path(tmp)           # the design cache is inherited by every worker
-        with ProcessPoolExecutor(2) as pool:                 # designs into the cache
-            _map_seconds(folder, pool)
+        _map_seconds(folder)                                  # designs into the cache
         cluster_dir = folder / "cluster"
         cluster_dir.mkdir()
         started = time.perf_counter()
@@ -78,8 +75,7 @@ def _compare(folder, client, ready):
     local, remote, single = [], [], []
     load = os.getloadavg()[0]
     for _ in range(REPEATS):
-        with ProcessPoolExecutor(2) as pool:
-            local.append(_map_seconds(folder, pool))
+        local.append(_map_seconds(folder))
         remote.append(_map_seconds(folder, client))
     size = cluster.points_per_task(len(SETTINGS.points()), 2, SETTINGS.n_ics)
     tasks = -(-len(SETTINGS.points()) // size)

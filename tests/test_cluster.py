@@ -253,8 +253,8 @@ def test_environment_mismatch_names_the_worker_and_what_differs():
 
 
 @pytest.mark.parametrize("n, workers, runs, size", [
-    (4, 2, 12, 1), (100, 2, 100, 7), (10_000, 2, 1000, 2), (10_000, 100, 100, 13),
-    (1000, 2, None, 63)])
+    (4, 2, 12, 1), (100, 2, 100, 2), (100, 2, 40, 5), (10_000, 2, 1000, 1),
+    (1000, 2, 10, 20), (1000, 2, None, 63), (10_000, 100, None, 13)])
 def test_points_per_task(n, workers, runs, size):
     assert points_per_task(n, workers, runs) == size
 

@@ -38,14 +38,15 @@ from pathlib import Path
 
 #: Seconds to wait for a scheduler to answer (and for a first worker to join).
 DEFAULT_TIMEOUT = 10.0
-#: Points are batched so that every worker gets about this many tasks of a sweep: few
-#: enough that the scheduler's cost per task stays small (about 20-40 ms of the shared
-#: CPU per task on this 2-core machine, benchmarks/bench_cluster.py), many enough that the
-#: workers finish together and a killed worker loses little.
+#: A task holds at least this many simulated runs (initial conditions x points; about
+#: 1 s of a worker for map cells of 100 initial conditions): the scheduler's cost per
+#: task, 18 ms submit-to-result measured on this 2-core machine under load
+#: (benchmarks/bench_cluster.py), is then about 2 % of the task.
+MIN_RUNS_PER_TASK = 200
+#: ... and every worker gets at least this many tasks of a sweep, so that the workers
+#: finish together and a killed worker loses little (this also sizes the batches of
+#: studies of unknown cost, e.g. ``CodeStudy``).
 TASKS_PER_WORKER = 8
-#: Largest number of simulated runs (initial conditions x points) in one task, so that a
-#: big map still writes its store (and shows progress) every few seconds of a worker.
-MAX_RUNS_PER_TASK = 2000
 
 _ADDRESS = re.compile(r"^tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>\d{1,5})$")
 
@@ -298,12 +299,13 @@ def worker_count(client) -> int:
 
 # -- running a sweep's points ----------------------------------------------------------------
 def points_per_task(n_points: int, n_workers: int, runs_per_point: int | None) -> int:
-    """Batch size: ``TASKS_PER_WORKER`` tasks per worker, at most ``MAX_RUNS_PER_TASK``
-    simulated runs per task (``runs_per_point`` unknown: no such cap)."""
-    size = math.ceil(n_points / (TASKS_PER_WORKER * max(1, n_workers)))
-    if runs_per_point:
-        size = min(size, MAX_RUNS_PER_TASK // runs_per_point)
-    return max(1, size)
+    """Points per task: enough for ``MIN_RUNS_PER_TASK`` runs when a point's cost is
+    known (``runs_per_point``, e.g. a study's ``n_ics``), but never so many that a
+    worker gets fewer than ``TASKS_PER_WORKER`` tasks."""
+    balanced = max(1, math.ceil(n_points / (TASKS_PER_WORKER * max(1, n_workers))))
+    if not runs_per_point:
+        return balanced
+    return min(balanced, max(1, math.ceil(MIN_RUNS_PER_TASK / runs_per_point)))
 
 
 def evaluate_batch(evaluate, points, fingerprint):
