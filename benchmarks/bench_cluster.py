@@ -7,9 +7,10 @@ cluster of this machine (``tools/loopback_cluster.py``: a ``dask scheduler`` and
 * **the 10 x 10 x 100 sign map** (designs cached beforehand, so both sides only
   simulate): wall time on the 2-worker cluster against a local pool of 2 processes,
   median of ``REPEATS`` runs each (alternating, so that a change of the machine's load
-  hits both), spread shown; the ratio is cluster / local, the scheduler's overhead;
+  hits both), spread shown; the ratio is local / cluster (below 1: the scheduler's
+  overhead);
 * the same map with **one cell per task** instead of the chosen batches, against the
-  chosen batches: what batching saves;
+  chosen batches: what batching saves (or costs);
 * **tasks per second** the scheduler sustains: empty tasks submitted and collected as a
   sweep does, against the rate the map needs with the chosen task size.
 """
@@ -29,9 +30,13 @@ from saf_core.studies.simulated_maps import MapSettings, simulated_map
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 from loopback_cluster import LoopbackCluster  # noqa: E402
 
-REPEATS = 3
+#: Runs of each map and the map's cells per axis (``SAF_BENCH_CLUSTER_REPEATS`` and
+#: ``SAF_BENCH_CLUSTER_CELLS`` make a shorter run when the machine is busy; the rows say
+#: what they measured).
+REPEATS = int(os.environ.get("SAF_BENCH_CLUSTER_REPEATS", 3))
 EMPTY_TASKS = 400
-SETTINGS = MapSettings.for_plane("sign", n_cells=10, n_ics=100)
+CELLS = int(os.environ.get("SAF_BENCH_CLUSTER_CELLS", 10))
+SETTINGS = MapSettings.for_plane("sign", n_cells=CELLS, n_ics=100)
 
 
 def _map_seconds(folder: Path, client=None) -> float:
@@ -43,8 +48,9 @@ def _map_seconds(folder: Path, client=None) -> float:
     return time.perf_counter() - start
 
 
-def _spread(values) -> str:
-    return f"median {statistics.median(values):.1f} s (min {min(values):.1f}, max {max(values):.1f})"
+def _timing(values) -> dict:
+    return {"value": statistics.median(values), "runs": len(values),
+            "spread": [min(values), max(values)]}
 
 
 def _tasks_per_second(client) -> float:
@@ -90,20 +96,22 @@ def _compare(folder, client, ready):
     load = (load + os.getloadavg()[0]) / 2
     lm, rm, sm = (statistics.median(v) for v in (local, remote, single))
     need = tasks / rm
+    grid = f"{SETTINGS.n_cells}x{SETTINGS.n_cells}x{SETTINGS.n_ics}"
     return [
-        dict(name="map 10x10x100 sign: 2-worker dask cluster vs local pool", value=rm,
-             baseline=lm, ratio=rm / lm,
-             note=(f"cluster {_spread(remote)}, local 2 processes {_spread(local)}; "
-                   f"ratio {rm / lm:.2f} (load {load:.1f}); {size} cells per task "
-                   f"({tasks} tasks); cluster start + worker check and warm-up {ready:.1f} s")),
-        dict(name="map 10x10x100 sign on the cluster: 1 cell per task vs chosen", value=sm,
-             baseline=rm, ratio=sm / rm,
-             note=f"1 cell per task {_spread(single)}, {size} per task {_spread(remote)}"),
-        dict(name="scheduler: empty tasks per second (sustained)", value=rate,
-             baseline=need, ratio=rate / need,
-             note=(f"{rate:.0f} tasks/s ({1e3 / rate:.1f} ms per task), median of {REPEATS} "
-                   f"x {EMPTY_TASKS}; the map needs {need:.2f} tasks/s at {size} cells per "
-                   f"task: headroom x{rate / need:.0f}")),
+        dict(name=f"map {grid} sign: 2-worker dask cluster (local pool of 2 = baseline)",
+             unit="s", **_timing(remote), baseline=lm, ratio=lm / rm,
+             note=(f"cluster {rm:.1f} s, local 2 processes {lm:.1f} s (median of "
+                   f"{REPEATS}, alternating; load {load:.1f}); {size} cells per task "
+                   f"({tasks} tasks); cluster start, worker check and warm-up {ready:.1f} s")),
+        dict(name=f"map {grid} sign on the cluster: 1 cell per task (chosen = baseline)",
+             unit="s", **_timing(single), baseline=rm, ratio=rm / sm,
+             note=f"1 cell per task {sm:.1f} s, {size} cells per task {rm:.1f} s"),
+        dict(name="scheduler: one empty task, submitted and collected (map's pace = baseline)",
+             unit="ms", value=1e3 / rate, runs=REPEATS, spread=None, baseline=1e3 / need,
+             ratio=rate / need,
+             note=(f"{rate:.0f} tasks/s sustained ({EMPTY_TASKS} tasks, median of {REPEATS}); "
+                   f"the map needs {need:.2f} tasks/s at {size} cells per task: headroom "
+                   f"x{rate / need:.0f}")),
     ]
 
 
