@@ -5,8 +5,10 @@ subset the tests use).  It prints, and returns as a dict from :func:`main`:
 
 * inputs: probes tried / clear error (ValueError or TypeError naming the argument in
   backticks, or for the CLI exit 2 with exactly one stderr line naming it) / other
-  (anything else: a raw exception, a traceback, a hang past the time limit, a silent
-  non-finite result);
+  (anything else), the others split into *bad* (an error that does not name the argument
+  or comes from deep inside: a raw exception, a traceback, a wrong exit code) and *worst*
+  (a hang past the time limit, a silent non-finite result, a wrong answer served
+  silently -- see :func:`severity`);
 * faults: injected / survived.  A fault survives when nothing finished is lost and
   nothing wrong is served: a killed sweep resumes to a store byte-identical to an
   uninterrupted run; a cut or byte-flipped store is refused naming the file (or, for a
@@ -16,6 +18,7 @@ subset the tests use).  It prints, and returns as a dict from :func:`main`:
 from __future__ import annotations
 
 import io
+import json
 import math
 import os
 import random
@@ -49,10 +52,105 @@ def _chain():
     return saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
 
 
+class FixedLabeller:
+    """A user labeller (the protocol of :class:`saf_core.LimitCycleLabeller`) whose
+    ``label_states`` returns ``output`` as it is, whatever the states."""
+
+    def __init__(self, output):
+        self.output = output
+
+    def label_states(self, x, v, frequency=None):
+        return self.output
+
+
+def labeller_output(labeller):
+    """A basin study of one initial condition (one block of one state) with a user labeller
+    returning ``labeller``: the protocol's check of a labeller's output."""
+    return saf.basin_fractions(_chain(), saf.SignForcing(0.02), n_ics=1, n_workers=1,
+                               labeller=FixedLabeller(labeller), progress=False).counts
+
+
+class WrongAnswer(AssertionError):
+    """A result that is finite but wrong (served silently): the worst kind."""
+
+
+#: The cheap design whose disk-cache entry :func:`design_cache_entry` replaces.
+CACHE_TARGET = [1.2345]
+CACHE_OPTIONS = dict(beta=0.02, resonance_tol=0.2, screen="off", n_starts=1)
+_cache_calls = [0]
+
+
+def _cache_file(options):
+    """The disk-cache file of ``design_for_q(CACHE_TARGET, **options)`` and how its records
+    hold a value (``record(value)``)."""
+    from saf_core.design import cache
+
+    if hasattr(cache, "entry_path"):
+        path = cache.entry_path(saf.design_for_q, CACHE_TARGET, **options)
+        key = cache._disk_key(*cache._memo_key(CACHE_TARGET, options))
+        fingerprint = saf.design_for_q.disk_cache.fingerprint
+        return path, lambda value: {"fingerprint": fingerprint, "key": key, "value": value}
+    # before the records were verified: the file held the value itself
+    disk = cache.disk_cache.DiskCache("designs/design_for_q", cache.DESIGN_FINGERPRINT)
+    items = sorted(options.items())
+    return disk._path([list(CACHE_TARGET), [list(i) for i in items]]), lambda value: value
+
+
+def _with_cache_dir(call):
+    old = os.environ.get("SAF_CACHE_DIR")
+    os.environ["SAF_CACHE_DIR"] = _CACHE_DIR
+    try:
+        return call()
+    finally:
+        if old is None:
+            os.environ.pop("SAF_CACHE_DIR", None)
+        else:
+            os.environ["SAF_CACHE_DIR"] = old
+
+
+def design_cache_entry(masses, stiffnesses, beta, warnings):
+    """Put ``{masses, stiffnesses, beta, warnings}`` in the disk cache as the design of a
+    cheap call never made before in this process (a new ``seed``, which its single start
+    ignores), design, and check what is served: a chain whose own ``q``, from its masses
+    and stiffnesses, is the target (else :class:`WrongAnswer`)."""
+    _cache_calls[0] += 1
+    options = dict(CACHE_OPTIONS, seed=_cache_calls[0])
+
+    def call():
+        path, record = _cache_file(options)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(record({"masses": masses, "stiffnesses": stiffnesses,
+                                           "beta": beta, "warnings": warnings}), default=repr))
+        return saf.design_for_q(CACHE_TARGET, **options)
+
+    served = _with_cache_dir(call)
+    own = saf.Chain(served.masses, served.stiffnesses, served.beta).q
+    if not np.allclose(own, CACHE_TARGET, rtol=1e-10, atol=0):
+        raise WrongAnswer(f"served a chain with q = {own.tolist()} for {CACHE_TARGET}")
+    return served.q
+
+
+_CACHE_DIR = tempfile.mkdtemp(prefix="saf-probe-cache-")
+
+
+def _valid_cache_value():
+    ch = _with_cache_dir(lambda: saf.design_for_q(CACHE_TARGET, **CACHE_OPTIONS))
+    return dict(masses=ch.masses.tolist(), stiffnesses=ch.stiffnesses.tolist(), beta=ch.beta,
+                warnings=[])
+
+
 def entry_points():
     """``name -> (callable, {argument: valid value})`` of the public API."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from saf_core.studies.simulated_maps import MapSettings, read_map, simulated_map
+
     ch, sign, heav = _chain(), saf.SignForcing(0.02), saf.HeavisideForcing(0.05, 0.03)
     sf = saf.SlowFlow(ch, sign)
+    two = saf.two_dof_chain(1.05, 1.95, beta=0.02)
+    rf = saf.ResonantSlowFlow(two, sign, modes=(1, 2), ratio=(1, 1))
+    tiny = MapSettings.for_plane("sign", n_cells=1, n_ics=2, probe_ics=1,
+                                 design={"n_starts": 1}, screen="off")
     return {
         "Chain": (saf.Chain, dict(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)),
         "SignForcing": (saf.SignForcing, dict(eps=0.02)),
@@ -89,6 +187,35 @@ def entry_points():
         "ChainFromQTilde": (ChainFromQTilde, dict(n=4, modes=(2, 4), eps=0.05, beta=0.02, x0=0.03)),
         "sweep": (sweep, dict(points=[(0.3,)], build=ChainFromQ(), study=CodeStudy(), store=None,
                               n_workers=1, overwrite=False, progress=False)),
+        # -- the surfaces of issue 20 ------------------------------------------------------
+        "ResonantSlowFlow": (saf.ResonantSlowFlow, dict(chain=two, forcing=sign, modes=(1, 2),
+                                                        ratio=(1, 1), detuning=None,
+                                                        method="auto")),
+        "ResonantSlowFlow.rhs": (rf.rhs, dict(A=[1.0, 0.1], psi=0.3)),
+        "ResonantSlowFlow.jacobian": (rf.jacobian, dict(A=[1.0, 0.1], psi=0.3, rel_step=1e-6)),
+        "ResonantSlowFlow.integrate": (rf.integrate, dict(A0=[1.0, 0.1], psi0=0.3,
+                                                          t_span=(0.0, 5.0), t_eval=None,
+                                                          rtol=1e-6, atol=None)),
+        "ResonantSlowFlow.psi_average": (rf.psi_average, dict(A=[1.0, 0.1], nodes=16)),
+        "ResonantSlowFlow.locked_points": (rf.locked_points, dict(n_psi=2, tol=1e-10)),
+        "ResonantSlowFlow.locked_point_near": (rf.locked_point_near,
+                                               dict(A=[14.1, 5.15], psi=1.9, tol=1e-10)),
+        "near_resonances": (saf.near_resonances, dict(chain=two, forcing=sign, max_order=3,
+                                                      widths=False, scan=None)),
+        "resonant_stability_code": (saf.resonant_stability_code,
+                                    dict(chain=two, forcing=sign, max_order=1)),
+        "resonance_clusters": (saf.resonance_clusters, dict(rows=())),
+        "two_dof_chain": (saf.two_dof_chain, dict(frequency_ratio=1.05, q=1.5, beta=0.02)),
+        "MapSettings": (MapSettings, dict(plane="sign", n_cells=2, n_ics=4, seed=0, probe_ics=1,
+                                          beta=0.02, eps=0.02, x0=0.03, options={},
+                                          design={}, screen="off")),
+        "MapSettings.from_stored": (MapSettings.from_stored, dict(stored=tiny.to_dict())),
+        "simulated_map": (simulated_map, dict(settings=tiny, store=None,
+                                              executor=ThreadPoolExecutor(1), n_workers=None,
+                                              progress=False)),
+        "read_map": (read_map, dict(store=str(ROOT / "book" / "data" / "maps_sign.parquet"))),
+        "labeller protocol": (labeller_output, dict(labeller=np.array([0]))),
+        "design cache": (design_cache_entry, _valid_cache_value()),
     }
 
 
@@ -130,6 +257,8 @@ def classify_call(fn, kwargs, name) -> str:
             result = fn(**kwargs)
     except _Timeout:
         return "other: hang"
+    except WrongAnswer as exc:
+        return f"other: wrong answer: {str(exc)[:80]}"
     except (ValueError, TypeError) as exc:
         text = str(exc)
         return "clear" if f"`{name}`" in text or name in ("chain", "ch") and "`ch" in text \
@@ -140,6 +269,16 @@ def classify_call(fn, kwargs, name) -> str:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
     return "ok" if _finite(result) else "other: non-finite result"
+
+
+def severity(verdict: str) -> str:
+    """``"good"`` (a clear error or a finite result), ``"worst"`` (a hang, a non-finite
+    result, a wrong answer served silently) or ``"bad"`` (any other error)."""
+    if verdict in ("clear", "ok"):
+        return "good"
+    if any(word in verdict for word in ("hang", "non-finite", "wrong answer")):
+        return "worst"
+    return "bad"
 
 
 def probe_api(pool=POOL):
@@ -203,6 +342,14 @@ CLI_PROBES = [
     (["sweep", "--axis", "0.3", "3", "2", "--n-ics", "0", "--out", "x.csv"], "n_ics"),
     (["sweep", "--axis", "0.3", "3", "2", "--seed", "-3", "--out", "x.csv"], "seed"),
     (["sweep"], "axis"),
+    (["sweep", "--study", "code", "--axis", "0.5", "2", "2", "--resonance-tol", "0.5",
+      "--out", "x.csv"], "resonance_tol"),
+    (["sweep", "--study", "code", "--axis", "0.5", "2", "2", "--resonance-tol", "-1",
+      "--out", "x.csv"], "resonance_tol"),
+    (["basins", "--q", "0.3", "--out", "/proc/x.csv", "--no-progress"], "out"),
+    (["info", "--q", "0.3", "--beta", "1e-320"], "beta"),
+    (["info", "--masses", "1", "0.05", "--stiffnesses", "1", "0.79", "--beta", "1e-320"], "beta"),
+    (["design", "--q", "0.7", "--beta", "1e-320"], "beta"),
     (["frobnicate"], "command"),
     ([], "command"),
 ]
@@ -442,10 +589,12 @@ def main(quick: bool = False) -> dict:
     clear = api[1] + cli[1]
     others = api[2] + cli[2]
     ok_results = tried - clear - len(others)
+    worst = [line for line in others if severity(line.rsplit("): ", 1)[-1]) == "worst"
+             or line.startswith("saf ") and "exit 0" in line]
     print(f"inputs: {tried} probes tried, {clear} clear errors, {ok_results} finite results, "
-          f"{len(others)} other")
+          f"{len(others)} other ({len(others) - len(worst)} bad, {len(worst)} worst)")
     for line in others:
-        print("   other:", line)
+        print("   worst:" if line in worst else "   bad:  ", line)
     faults = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -462,7 +611,7 @@ def main(quick: bool = False) -> dict:
         print(f"   fault {key}: {a} injected, {b} survived")
     print(f"faults: {injected} injected, {survived} survived ({time.time() - t0:.0f} s)")
     return {"tried": tried, "clear": clear, "finite": ok_results, "other": others,
-            "injected": injected, "survived": survived}
+            "worst": worst, "injected": injected, "survived": survived}
 
 
 if __name__ == "__main__":
