@@ -183,3 +183,61 @@ def snap_to_thresholds(values, thresholds, ulps: int = THRESHOLD_ULPS) -> np.nda
 def as_count(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:
     """``value`` as a count ``>= minimum`` (:func:`as_int`)."""
     return as_int(value, name, minimum=minimum, maximum=maximum)
+
+
+def as_real_array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
+    """Return ``value`` as a float array (of ``shape`` if given) that may hold NaN (a value
+    marked unknown) but no infinity."""
+    arr = _as_float_array(value, name, "an array of numbers")
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"`{name}` must have shape {shape}, got {arr.shape}")
+    if np.any(np.isinf(arr)):
+        raise ValueError(f"`{name}` must not be infinite")
+    return arr
+
+
+def as_mode_pair(value, n: int, name: str = "modes") -> tuple:
+    """Two distinct 1-based mode numbers in ``1..n``, in the order given."""
+    if isinstance(value, (str, bytes)):
+        raise ArgumentTypeError(f"`{name}` must be two mode numbers (1-based), got {value!r}")
+    try:
+        pair = tuple(value)
+    except TypeError:
+        raise ArgumentTypeError(f"`{name}` must be two mode numbers (1-based), got {value!r}") from None
+    if len(pair) != 2:
+        raise ValueError(f"`{name}` must be two mode numbers (1-based), got {value!r}")
+    i, j = (as_int(m, name) for m in pair)
+    if i == j or not (1 <= i <= n and 1 <= j <= n):
+        raise ValueError(f"`{name}` must be two distinct modes in 1..{n}, got {value!r}")
+    return i, j
+
+
+def as_time_span(value, name: str = "t_span") -> tuple:
+    """``(t0, t1)``, finite, ``t1 > t0``."""
+    if isinstance(value, (str, bytes)) or np.ndim(value) != 1 or len(value) != 2:
+        raise ValueError(f"`{name}` must be a pair (t0, t1), got {value!r}")
+    span = tuple(as_finite_scalar(t, name) for t in value)
+    if span[1] <= span[0]:
+        raise ValueError(f"`{name}` must be (t0, t1) with finite t1 > t0")
+    return span
+
+
+def as_output_times(value, t_span: tuple, name: str = "t_eval"):
+    """None, or a sorted 1-D array of finite times inside ``t_span``."""
+    if value is None:
+        return None
+    times = as_finite_array(value, name)
+    if times.ndim != 1 or np.any(np.diff(times) < 0):
+        raise ValueError(f"`{name}` must be a sorted 1-D array of times")
+    if times.size and (times[0] < t_span[0] or times[-1] > t_span[1]):
+        raise ValueError(f"`{name}` must lie inside `t_span` {t_span}")
+    return times
+
+
+def as_mapping(value, name: str, what: str = "options") -> dict:
+    """A dict (any mapping) of ``what``; None and other objects refused."""
+    from collections.abc import Mapping
+
+    if not isinstance(value, Mapping):
+        raise ArgumentTypeError(f"`{name}` must be a dict of {what}, got {_short(value)}")
+    return dict(value)

@@ -15,8 +15,8 @@ import math
 import numpy as np
 from scipy import optimize, special
 
-from .._util.validation import (ArgumentTypeError, as_int, as_positive_vector, as_scalar_in,
-                          as_seed, snap_to_thresholds)
+from .._util.validation import (ArgumentTypeError, as_int, as_mode_pair, as_positive_vector,
+                                as_scalar_in, as_seed, snap_to_thresholds)
 from ..model.checks import check_chain_forcing
 from .axial import (HEAVISIDE_THRESHOLDS, SIGN_THRESHOLDS, axial_amplitudes, axial_eigenvalues,
                     code_from_eigenvalues)
@@ -313,15 +313,7 @@ def mixed_points(chain: Chain, forcing, modes=(1, 2)) -> CriticalPoints:
     ['saddle']
     """
     check_chain_forcing(chain, forcing)
-    try:
-        pair = tuple(modes)
-    except TypeError:
-        raise ArgumentTypeError(f"`modes` must be two mode numbers (1-based), got {modes!r}") from None
-    if len(pair) != 2:
-        raise ValueError(f"`modes` must be two mode numbers (1-based), got {modes!r}")
-    i, j = sorted(as_int(m, "modes") for m in pair)
-    if not (1 <= i < j <= chain.n):
-        raise ValueError(f"`modes` must be two distinct modes in 1..{chain.n}, got {modes!r}")
+    i, j = sorted(as_mode_pair(modes, chain.n))
     sf = SlowFlow(chain, forcing)
     if isinstance(forcing, SignForcing):
         delta = mixed_mode_ratio(chain.q_matrix[i - 1, j - 1])

@@ -29,8 +29,8 @@ from scipy import integrate, special
 
 from . import bessel_average as ba
 from . import phase_average as pa
-from .._util.validation import (as_amplitudes, as_choice, as_finite_array, as_finite_scalar,
-                          as_positive_scalar, as_scalar_in)
+from .._util.validation import (as_amplitudes, as_choice, as_output_times, as_positive_scalar,
+                                as_scalar_in, as_time_span)
 from ..model.checks import check_chain_forcing
 from ..model.chain import Chain
 from ..model.forcing import HeavisideForcing, SignForcing
@@ -39,6 +39,8 @@ METHODS = ("auto", "closed_form", "quadrature", "nested", "bessel")
 #: :meth:`SlowFlow.integrate` stops a trajectory whose amplitudes exceed this many times
 #: their natural scale (reported as ``success=False``, never overflowed).
 DIVERGENCE_FACTOR = 1e6
+#: Loosest accuracy :meth:`SlowFlow.jacobian` accepts (``dG/da`` is of order one in its units).
+MAX_JACOBIAN_TOL = 1e-2
 #: The general path falls back to the nested quadrature when the Bessel integrals'
 #: estimated cost exceeds this (a contribution far below the others stretches their
 #: head interval as 1/min(a)) and there are at most NESTED_MAX_MODES active modes.
@@ -353,7 +355,7 @@ class SlowFlow:
         ``tol`` is cheaper, e.g. for Newton steps).  The sign-forcing flow is not
         differentiable at the origin: a ``ValueError`` is raised there.
         """
-        tol = as_positive_scalar(tol, "tol")
+        tol = as_scalar_in(tol, "tol", 0.0, MAX_JACOBIAN_TOL, closed="right")
         A = as_amplitudes(A, self.n)
         flat = A.reshape(-1, self.n)
         if isinstance(self.forcing, SignForcing):
@@ -420,17 +422,8 @@ class SlowFlow:
         A0 = as_amplitudes(A0, self.n, "A0")
         if A0.ndim != 1:
             raise ValueError(f"`A0` must have shape ({self.n},), got {A0.shape}")
-        if isinstance(t_span, (str, bytes)) or np.ndim(t_span) != 1 or len(t_span) != 2:
-            raise ValueError(f"`t_span` must be a pair (t0, t1), got {t_span!r}")
-        t_span = tuple(as_finite_scalar(t, "t_span") for t in t_span)
-        if t_span[1] <= t_span[0]:
-            raise ValueError("`t_span` must be (t0, t1) with finite t1 > t0")
-        if t_eval is not None:
-            t_eval = as_finite_array(t_eval, "t_eval")
-            if t_eval.ndim != 1 or np.any(np.diff(t_eval) < 0):
-                raise ValueError("`t_eval` must be a sorted 1-D array of times")
-            if t_eval.size and (t_eval[0] < t_span[0] or t_eval[-1] > t_span[1]):
-                raise ValueError(f"`t_eval` must lie inside `t_span` {t_span}")
+        t_span = as_time_span(t_span)
+        t_eval = as_output_times(t_eval, t_span)
         rtol = as_scalar_in(rtol, "rtol", 0.0, 1.0)
         if atol is None:
             atol = 1e-12 * max(1.0, float(np.max(np.abs(A0))))

@@ -75,7 +75,10 @@ class Chain:
 
     def __post_init__(self):
         m = as_positive_vector(self.masses, "masses")
-        k = as_positive_vector(self.stiffnesses, "stiffnesses", length=m.size)
+        k = as_positive_vector(self.stiffnesses, "stiffnesses")
+        if k.size != m.size:
+            raise ValueError(f"`stiffnesses` must have {m.size} entries (one per mass of "
+                             f"`masses`), got {k.size}")
         beta = as_positive_scalar(self.beta, "beta")
         m, k = m.copy(), k.copy()
         m.flags.writeable = k.flags.writeable = False  # a frozen chain: modal data stay valid
@@ -97,6 +100,12 @@ class Chain:
             raise ValueError(
                 "`masses`/`stiffnesses`/`beta` give non-finite or degenerate modal data "
                 f"(omega = {np.asarray(omega).tolist()}): scale them closer to 1")
+        with np.errstate(all="ignore"):
+            decay_times = 1 / decay
+        if np.any(decay < np.finfo(float).tiny) or not np.all(np.isfinite(decay_times)):
+            raise ValueError(
+                f"`beta` = {self.beta!r} gives decay rates {decay.tolist()} whose decay times "
+                "overflow (scale `beta` closer to 1)")
         if omega.size > 1:
             gaps = np.diff(omega) / omega[1:]
             if np.any(gaps < REPEATED_FREQUENCY_GAP):

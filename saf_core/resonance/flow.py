@@ -85,7 +85,9 @@ from ..averaging import phase_average as pa
 from .kernel import curve_fourier, pair_alone, pair_curve, pair_from_sums
 from .locked import LockedState, ResonantTrajectory, ResultList
 from .pair_averages import heaviside_alone, heaviside_pair_averages, laurent_eval, sign_pair_averages
-from .._util.validation import as_amplitudes, as_finite_scalar
+from .._util.validation import (as_amplitudes, as_finite_scalar, as_int, as_mode_pair,
+                                as_output_times, as_positive_scalar, as_positive_vector,
+                                as_scalar_in, as_time_span)
 from ..model.checks import check_chain_forcing
 from ..model.chain import Chain
 from ..averaging.axial import axial_amplitudes
@@ -106,25 +108,49 @@ ROOT_CIRCLE_TOL = 1e-6
 _HEAVISIDE_COMBOS = ((0, 0), (2, 0), (0, 2), (1, 1), (1, -1))
 
 
+#: Largest ``p`` (and ``r``) of a ratio ``p:r``.  The cost of the general path grows with the
+#: order -- measured on the 2-DOF chain of :func:`~saf_core.resonance.two_dof.two_dof_chain`
+#: (1.05, 1.5) under Heaviside forcing: ``rhs`` 0.2 ms at 5:4, 21 ms at 13:12, 180 ms at
+#: 55:54; the locked-state search 0.8 s at 5:4, 4 s at 13:12, 28 s at 21:20, 240 s at 55:54
+#: -- while the locking widths fall with it (0.46 decay rates at 2:1, none found at 3:1, see
+#: ``LOCKING_SCAN``).  :func:`~saf_core.resonance.screen.near_resonances` and the screens
+#: take ``max_order`` up to this value too, so their search is bounded by it.
+MAX_ORDER = 12
+
+
+def check_order(max_order, name: str = "max_order") -> int:
+    """``max_order`` as an integer in ``1..MAX_ORDER``."""
+    return as_int(max_order, name, minimum=1, maximum=MAX_ORDER)
+
+
+#: Largest relative step of :meth:`ResonantSlowFlow.jacobian` (a larger one is no derivative).
+MAX_REL_STEP = 1e-2
+#: Largest node count of :meth:`ResonantSlowFlow.psi_average` and phase count of the
+#: locked-state search (each node or start costs at least one evaluation of the flow).
+MAX_PSI_NODES = 4096
+MAX_PSI_STARTS = 64
+
+
+class _LeftDomain(Exception):
+    """Raised inside :meth:`ResonantSlowFlow.integrate` when the state leaves the flow's domain."""
+
+
+def _check_tol(tol) -> float:
+    """The residual tolerance of the locked-state search (scaled to 1), as in
+    :func:`saf_core.find_critical_points`."""
+    return as_scalar_in(tol, "tol", 0.0, 1e-2, closed="right")
+
+
 def _check_ratio(ratio):
-    try:
-        p, r = (int(v) for v in ratio)
-        ok = all(float(v) == int(v) for v in ratio)
-    except (TypeError, ValueError):
-        raise ValueError(f"`ratio` must be two positive integers (p, r), got {ratio!r}") from None
-    if not ok or p < 1 or r < 1 or math.gcd(p, r) != 1:
+    if isinstance(ratio, (str, bytes)) or np.ndim(ratio) != 1 or len(ratio) != 2:
+        raise ValueError(f"`ratio` must be two positive integers (p, r), got {ratio!r}")
+    p, r = (as_finite_scalar(v, "ratio") for v in ratio)
+    if p != int(p) or r != int(r) or p < 1 or r < 1 or math.gcd(int(p), int(r)) != 1:
         raise ValueError(f"`ratio` must be two coprime positive integers (p, r), got {ratio!r}")
-    return p, r
-
-
-def _check_modes(modes, n):
-    try:
-        i, j = (int(m) for m in modes)
-    except (TypeError, ValueError):
-        raise ValueError(f"`modes` must be two mode numbers (1-based), got {modes!r}") from None
-    if i == j or not (1 <= i <= n and 1 <= j <= n):
-        raise ValueError(f"`modes` must be two distinct modes in 1..{n}, got {modes!r}")
-    return i - 1, j - 1
+    if max(p, r) > MAX_ORDER:
+        raise ValueError(f"`ratio` entries must be at most MAX_ORDER = {MAX_ORDER} (the cost of "
+                         f"the resonant averages grows with the order), got {ratio!r}")
+    return int(p), int(r)
 
 
 class ResonantSlowFlow:
@@ -170,7 +196,7 @@ class ResonantSlowFlow:
             raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
         self.chain = chain
         self.forcing = forcing
-        self.i, self.j = _check_modes(modes, chain.n)
+        self.i, self.j = (m - 1 for m in as_mode_pair(modes, chain.n))
         self.p, self.r = _check_ratio(ratio)
         if method == "one_to_one" and (self.p, self.r) != (1, 1):
             raise ValueError("`method`='one_to_one' needs `ratio`=(1, 1)")
@@ -370,7 +396,12 @@ class ResonantSlowFlow:
             raise ValueError("`A`: the slow phase is undefined when an amplitude of the pair is zero")
         G, C = self.averages(A, psi)
         dA = -self.decay * A + self._coupling * G
-        return dA, self._slow_phase_rate(A[self.i], A[self.j], C[0], C[1])
+        with np.errstate(all="ignore"):     # a tiny pair amplitude: refused just below
+            rate = self._slow_phase_rate(A[self.i], A[self.j], C[0], C[1])
+        if not (math.isfinite(rate) and np.all(np.isfinite(dA))):
+            raise ValueError(f"`A`: the slow phase rate is not finite at the pair amplitudes "
+                             f"{A[self.i]:.3g}, {A[self.j]:.3g} (too close to zero)")
+        return dA, rate
 
     def _slow_phase_rate(self, a_i, a_j, C_i, C_j) -> float:
         """``dpsi/dt``: the detuning plus the forcing's phase drifts ``c C / A`` of the pair."""
@@ -383,11 +414,15 @@ class ResonantSlowFlow:
 
     def jacobian(self, A, psi, rel_step=1e-6):
         """Jacobian of ``(dA, dpsi)`` with respect to ``(A_1..A_n, psi)``, shape (n+1, n+1),
-        by central differences of :meth:`rhs`."""
+        by central differences of :meth:`rhs` with steps ``rel_step`` (in ``(0, 0.01]``)
+        times the largest amplitude, and ``rel_step`` in ``psi``."""
         A = as_amplitudes(A, self.n)
         x = np.append(A, as_finite_scalar(psi, "psi"))
+        rel_step = as_scalar_in(rel_step, "rel_step", 0.0, MAX_REL_STEP, closed="right")
         h = np.full(x.size, rel_step * max(np.abs(A).max(), 1e-300))
         h[-1] = rel_step
+        if not np.all(h > 0):
+            raise ValueError(f"`rel_step` {rel_step!r} is too small for the amplitudes {A.tolist()}")
         J = np.empty((x.size, x.size))
         for k in range(x.size):
             e = np.zeros(x.size)
@@ -401,19 +436,44 @@ class ResonantSlowFlow:
         if A0.ndim != 1:
             raise ValueError(f"`A0` must have shape ({self.n},), got {A0.shape}")
         psi0 = as_finite_scalar(psi0, "psi0")
-        t_span = tuple(float(t) for t in t_span)
-        if len(t_span) != 2 or not all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
-            raise ValueError("`t_span` must be (t0, t1) with finite t1 > t0")
+        try:
+            self.rhs(A0, psi0)          # a start where the slow phase is undefined
+        except ValueError as exc:
+            raise ValueError(str(exc).replace("`A`", "`A0`", 1)) from None
+        t_span = as_time_span(t_span)
+        t_eval = as_output_times(t_eval, t_span)
+        rtol = as_scalar_in(rtol, "rtol", 0.0, 1.0)
         scale = max(1.0, float(np.max(np.abs(A0))))
-        atol = np.append(np.full(self.n, 1e-11 * scale), 1e-9) if atol is None else atol
-        sol = integrate.solve_ivp(lambda t, y: self._stacked(y), t_span, np.append(A0, psi0),
-                                  t_eval=t_eval, rtol=rtol, atol=atol, method="RK45")
+        if atol is None:
+            atol = np.append(np.full(self.n, 1e-11 * scale), 1e-9)
+        elif np.ndim(atol) == 0:
+            atol = as_positive_scalar(atol, "atol")
+        else:
+            atol = as_positive_vector(atol, "atol", length=self.n + 1)
+
+        def fun(t, y):
+            try:
+                return self._stacked(y)
+            except ValueError:      # a pair amplitude reached zero, or a trial step overflowed
+                raise _LeftDomain from None
+
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                sol = integrate.solve_ivp(fun, t_span, np.append(A0, psi0), t_eval=t_eval,
+                                          rtol=rtol, atol=atol, method="RK45")
+        except _LeftDomain:
+            return ResonantTrajectory(
+                t=np.array([t_span[0]]), A=A0[:, None], psi=np.array([psi0]), success=False,
+                message="stopped: the state left the domain of the resonant flow (a pair "
+                        "amplitude reached zero, or a step overflowed); a shorter `t_span` "
+                        "or a smaller `rtol` may help")
         return ResonantTrajectory(t=sol.t, A=sol.y[:-1], psi=sol.y[-1],
                                   success=bool(sol.success), message=sol.message)
 
     def psi_average(self, A, nodes: int = 256):
         """Mean of ``dA/dt`` over ``psi`` uniform on ``[0, 2 pi)`` (midpoint rule): the
         independent-phase slow flow of eqs. 2/12 when the phases are not locked."""
+        nodes = as_int(nodes, "nodes", minimum=1, maximum=MAX_PSI_NODES)
         psis = 2 * np.pi * (np.arange(nodes) + 0.5) / nodes
         return np.mean([self.rhs(A, s)[0] for s in psis], axis=0)
 
@@ -522,6 +582,8 @@ class ResonantSlowFlow:
         -------
         ResultList of LockedState, sorted by dominant mode then partner share.
         """
+        n_psi = as_int(n_psi, "n_psi", minimum=1, maximum=MAX_PSI_STARTS)
+        tol = _check_tol(tol)
         pair_rhs, sc = self._pair_system()
         fractions = (0.05, 0.3, 1.0)
         starts = self._forced_partner_starts(sc)
@@ -556,6 +618,7 @@ class ResonantSlowFlow:
         """The locked state reached by Newton-type iteration from a guess ``(A, psi)``
         (pair amplitudes of ``A`` used), or None.  For continuation along a parameter."""
         A = as_amplitudes(A, self.n)
+        tol = _check_tol(tol)
         pair_rhs, sc = self._pair_system()
         x = self._solve(pair_rhs, [A[self.i] / sc[0], A[self.j] / sc[1],
                                    as_finite_scalar(psi, "psi")], tol)

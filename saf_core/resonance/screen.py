@@ -9,12 +9,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util.validation import as_finite_scalar
+from .._util.validation import ArgumentTypeError, as_bool, as_positive_scalar
 from ..model.checks import check_chain_forcing
 from ..model.chain import AveragingValidityWarning, Chain
 from ..averaging.axial import axial_eigenvalues, code_from_eigenvalues
 from ..model.forcing import HeavisideForcing
-from .flow import ResonantSlowFlow
+from .flow import ResonantSlowFlow, check_order
 from .locked import ResultList
 
 #: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
@@ -76,7 +76,10 @@ def independent_code(chain: Chain, forcing) -> str:
 
 
 def nearest_ratio(frequency_ratio: float, max_order: int) -> tuple:
-    """The coprime ``(p, r)``, ``r <= p <= max_order``, closest to ``frequency_ratio`` in log."""
+    """The coprime ``(p, r)``, ``r <= p <= max_order``, closest to ``frequency_ratio`` in log
+    (``max_order`` at most :data:`~saf_core.resonance.flow.MAX_ORDER`)."""
+    frequency_ratio = as_positive_scalar(frequency_ratio, "frequency_ratio")
+    max_order = check_order(max_order)
     best = None
     for p in range(1, max_order + 1):
         for r in range(1, p + 1):
@@ -122,6 +125,7 @@ def pair_letters(flow: ResonantSlowFlow, fallback: str) -> str:
 
 
 def _candidate_pairs(chain: Chain, max_order: int):
+    max_order = check_order(max_order)
     omega, d = chain.omega, chain.decay_rates
     for i in range(chain.n):
         for j in range(i + 1, chain.n):
@@ -167,7 +171,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
     ----------
     chain, forcing
     max_order : int
-        Largest ``p`` considered.
+        Largest ``p`` considered, at most :data:`~saf_core.resonance.flow.MAX_ORDER`.
     widths : bool
         Also compute each pair's locking width (a scan of the detuning: ~20 locked-state
         searches per pair).
@@ -186,12 +190,12 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
     [((1, 1), 'SS', 'US')]
     """
     check_chain_forcing(chain, forcing)
-    if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)) or max_order < 1:
-        raise ValueError(f"`max_order` must be a positive integer, got {max_order!r}")
-    scan = LOCKING_SCAN if scan is None else as_finite_scalar(scan, "scan")
+    max_order = check_order(max_order)
+    widths = as_bool(widths, "widths")
+    scan = LOCKING_SCAN if scan is None else as_positive_scalar(scan, "scan")
     code = independent_code(chain, forcing)
     rows = []
-    for i, j, ratio, delta, in_rates in _candidate_pairs(chain, int(max_order)):
+    for i, j, ratio, delta, in_rates in _candidate_pairs(chain, max_order):
         if in_rates >= scan:
             continue
         flow = ResonantSlowFlow(chain, forcing, (i + 1, j + 1), ratio)
@@ -219,6 +223,12 @@ CLUSTER_LINK = 5.0
 def resonance_clusters(rows) -> tuple:
     """Groups (sorted mode tuples) of three or more modes linked by near pairs of ``rows``
     (:func:`near_resonances` results) closer than :data:`CLUSTER_LINK` decay rates."""
+    if isinstance(rows, (str, bytes)) or not hasattr(rows, "__iter__"):
+        raise ArgumentTypeError(f"`rows` must be near_resonances results, got {rows!r}")
+    rows = list(rows)
+    if not all(isinstance(row, NearResonance) for row in rows):
+        raise ArgumentTypeError("`rows` must hold NearResonance records (near_resonances "
+                                f"results), got {[type(r).__name__ for r in rows]}")
     parent = {}
 
     def root(m):

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 from scipy import optimize
 
-from .._util.validation import as_finite_scalar
+from .._util.validation import as_finite_scalar, as_positive_scalar
 from ..model.chain import AveragingValidityWarning, Chain
 from .flow import ResonantSlowFlow
 
@@ -28,7 +28,7 @@ def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
     """
     ratio = as_finite_scalar(frequency_ratio, "frequency_ratio")
     q = as_finite_scalar(q, "q")
-    beta = as_finite_scalar(beta, "beta")
+    beta = as_positive_scalar(beta, "beta")
     if ratio <= 1:
         raise ValueError(f"`frequency_ratio` must exceed 1, got {frequency_ratio!r}")
     if q <= 0:
@@ -44,6 +44,7 @@ def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", AveragingValidityWarning)
         warnings.simplefilter("ignore", RuntimeWarning)
+        Chain([1.0, 1.0], [1.0, 1.0], beta=beta)   # a `beta` no chain takes fails here, named
         # small tip mass, kappa ~ 1: omega_2^2/omega_1^2 ~ 1 + 2 sqrt(mu)
         guess = math.log(max(((ratio**2 - 1) / 2) ** 2, 1e-12))
         for start in ([guess, 0], [guess, 0.1], [guess, -0.1], [-6, 0], [-4, 0], [-2, 0],
