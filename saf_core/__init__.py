@@ -42,11 +42,12 @@ __all__ = [
     "StabilityMap", "q_matrix_from_q", "stability_code_from_q", "stability_code_from_q_tilde",
     "stability_map_q", "stability_map_q_tilde",
 ]
+from ._util.disk_cache import DiskCacheWarning
 from .design.search import DesignError
 from .design.targets import design_for_q, design_for_q_tilde
 from .model.spectral import chain_for_q, chain_for_q_tilde, chain_from_spectrum
 
-__all__ += ["DesignError", "design_for_q", "design_for_q_tilde",
+__all__ += ["DesignError", "DiskCacheWarning", "design_for_q", "design_for_q_tilde",
             "chain_for_q", "chain_for_q_tilde", "chain_from_spectrum"]
 from . import plotting
 

@@ -116,6 +116,8 @@ TARGET_RTOL = 1e-10
 # ----------------------------------------------------------------------------
 #: Largest ``beta`` a design accepts: the light-damping mass scale grows as ``beta**2``.
 MAX_DESIGN_BETA = 1e100
+#: Smallest ``beta`` a design accepts: below it decay times and ``q~`` approach overflow.
+MIN_DESIGN_BETA = 1e-100
 
 
 def _check_harmonics(harmonics):
@@ -127,6 +129,9 @@ def _check_beta(beta):
     if beta > MAX_DESIGN_BETA:
         raise ValueError(f"`beta` must be at most {MAX_DESIGN_BETA:g} for a design (the masses "
                          f"that keep the modes lightly damped would overflow), got {beta!r}")
+    if beta < MIN_DESIGN_BETA:
+        raise ValueError(f"`beta` must be at least {MIN_DESIGN_BETA:g} for a design (decay times "
+                         f"and q~ would overflow), got {beta!r}")
 
 
 def _check_options(ratio_bound, resonance_tol, n_starts, seed):
@@ -137,6 +142,28 @@ def _check_options(ratio_bound, resonance_tol, n_starts, seed):
     n_starts = as_int(n_starts, "n_starts", minimum=1, maximum=1000)
     seed = as_seed(seed)
     return math.log(ratio_bound), tol, n_starts, seed
+
+
+def check_design_options(options) -> None:
+    """Check the values of design options -- keyword arguments of :func:`design_for_q` or
+    :func:`design_for_q_tilde` other than the targets, ``beta`` and ``eps`` -- as the
+    designs themselves do, so that a sweep can refuse them before any work."""
+    get = options.get
+    for name in ("mass_scale", "omega1"):
+        if get(name) is not None:
+            as_positive_scalar(get(name), name)
+    for name in ("stiffness_scale", "free_max"):
+        if name in options:
+            as_positive_scalar(options[name], name)
+    if get("x0") is not None:
+        as_finite_scalar(get("x0"), "x0")
+    if "harmonics" in options:
+        _check_harmonics(options["harmonics"])
+    if "screen" in options:
+        as_choice(options["screen"], "screen", SCREEN_MODES)
+    tol = get("resonance_tol")
+    _check_options(get("ratio_bound", DEFAULT_RATIO_BOUND), 0.0 if tol is None else tol,
+                   get("n_starts", 1), get("seed", 0))
 
 
 def _as_targets_with_free(value, name: str) -> np.ndarray:
