@@ -22,11 +22,13 @@ ratios (``--q`` for sign forcing, ``--q-tilde`` for Heaviside forcing, designed 
 apart, which the averaged predictions need; ``--screen`` sets the designer's
 locking-width screen: ``prefer``, the default, ``require`` or ``off``).
 
-Exit codes: 0 done; 2 a bad argument (one line on stderr naming it, no usage block;
-also an unreachable scheduler or workers that differ from this client);
-1 an I/O failure (damaged or unwritable store, full disk, the scheduler lost mid-run;
-one line); 130 interrupted by Ctrl-C (one line; a sweep or map keeps its finished
-points and resumes when run again).
+Exit codes: 0 done; 2 a bad argument or a store that cannot be used (damaged, made with
+other settings, or in use by another run; one line on stderr naming it, no usage block;
+also an unreachable scheduler or workers that differ from this client); 1 an I/O failure
+(a store that cannot be written, a full disk, the scheduler lost mid-run; one line); 130
+interrupted by Ctrl-C (one line; a sweep or map keeps its finished points and resumes
+when run again).  Every check of the arguments, design options included, runs before
+any work.
 No traceback is printed.
 """
 from __future__ import annotations

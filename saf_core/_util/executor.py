@@ -11,8 +11,11 @@ from contextlib import contextmanager
 
 def _worker_init(parent: int):
     """Pool workers leave Ctrl-C to the parent (which stops them) and exit when the
-    parent dies, even by SIGKILL, instead of living on under PID 1."""
+    parent dies, even by SIGKILL, instead of living on under PID 1.  SIGTERM gets its default
+    action back (a forked worker inherits the parent's handler, which would print a
+    traceback when the parent stops its pool)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
     def watch():
         while os.getppid() == parent:

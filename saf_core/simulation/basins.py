@@ -30,7 +30,7 @@ from ..model.chain import Chain
 from ..averaging.axial import axial_amplitudes
 from ..averaging.critical import amplitude_bounds
 from ..model.forcing import SignForcing
-from .labellers import LockedCycleLabeller
+from .labellers import LockedCycleLabeller, checked_labels
 from .simulate import default_max_switches, divergence_bounds, modal_amplitudes
 
 SCHEMES = ("paper", "uniform")
@@ -250,7 +250,8 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labe
         with np.errstate(invalid="ignore", divide="ignore"):
             f = np.where(k >= 3, np.pi * (k - 1) / (tlast[idx] - tfirst[idx]), np.nan)
         freq[idx] = f
-        lab = np.asarray(labeller.label_states(X[idx, :n], X[idx, n:], f), dtype=np.int64).copy()
+        lab = checked_labels(labeller, labeller.label_states(X[idx, :n], X[idx, n:], f),
+                             idx.size, n).copy()
         st = status[idx]
         lab[st == _kernel.DIVERGED] = -1
         lab[st == _kernel.MAX_SWITCHES] = 0

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util.validation import as_positive_scalar
+from .._util.validation import ArgumentTypeError, as_positive_scalar, as_real_array
 from ..model.checks import check_chain_forcing
 from ..model.chain import Chain
 from ..averaging.axial import axial_amplitudes
@@ -90,9 +90,10 @@ class LimitCycleLabeller:
       angular frequency over the last check interval, NaN when unknown);
     * ``label_run(result) -> int`` for one :class:`~saf_core.simulation.simulate.SimulationResult`.
 
-    Labels are integers: positive ones name attractors (a run stops once the same
-    positive label was found at ``settle_checks`` consecutive checks), ``0`` means "not
-    identified", and ``-1`` is set by the orchestration for diverged runs.  The
+    Labels are integers from 0 to ``n`` (:func:`basin_fractions` refuses others, naming
+    the labeller): positive ones name attractors (a run stops once the same positive label
+    was found at ``settle_checks`` consecutive checks), ``0`` means "not identified", and
+    ``-1`` is set by the orchestration for diverged runs.  The
     labeller must be picklable to run on a process pool or a cluster.
 
     Parameters
@@ -134,8 +135,14 @@ class LimitCycleLabeller:
         vs = as_state(v, n, "v", batch=True)
         if vs.shape != xs.shape:
             raise ValueError(f"`v` must have the shape of `x`, {xs.shape}")
-        freq = np.full(xs.shape[0], np.nan) if frequency is None else \
-            np.broadcast_to(np.asarray(frequency, float), (xs.shape[0],))
+        if frequency is None:
+            freq = np.full(xs.shape[0], np.nan)
+        else:
+            freq = as_real_array(frequency, "frequency")
+            if freq.shape not in ((), (xs.shape[0],)):
+                raise ValueError(f"`frequency` must have shape ({xs.shape[0]},) (one per state), "
+                                 f"got {freq.shape}")
+            freq = np.broadcast_to(freq, (xs.shape[0],))
         A = modal_amplitudes((xs.T, vs.T), self.chain).T
         return labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
                             self.amp_rtol, self.freq_rtol, self.other_factor)
@@ -143,6 +150,9 @@ class LimitCycleLabeller:
     def label_run(self, result: SimulationResult) -> int:
         """Label of a run's final state, with the frequency from its switches in the last
         quarter of the run; a diverged run is labelled -1."""
+        if not isinstance(result, SimulationResult):
+            raise ArgumentTypeError(f"`result` must be a SimulationResult (from simulate), got "
+                                    f"{type(result).__name__}")
         if result.status == "diverged":
             return -1
         ts = result.t_switch
@@ -253,3 +263,27 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
 
 
 # -- basin study ----------------------------------------------------------------------
+
+
+def checked_labels(labeller, raw, n_states: int, n_modes: int) -> np.ndarray:
+    """The output of ``labeller.label_states`` for ``n_states`` states, checked against the
+    protocol of :class:`LimitCycleLabeller`: one integer per state, each in ``0..n_modes``.
+    Anything else is a ``ValueError`` naming the labeller (never a label silently made up,
+    nor an ``IndexError`` later)."""
+    who = f"`labeller` {type(labeller).__name__}.label_states"
+    try:
+        labels = np.asarray(raw)
+    except (TypeError, ValueError):
+        raise ValueError(f"{who} must return an array of integers, got {type(raw).__name__}") from None
+    if labels.dtype.kind not in "iu":
+        raise ValueError(f"{who} must return integers, got {labels.dtype} values "
+                         f"{labels.ravel()[:3].tolist()}")
+    if labels.shape != (n_states,):
+        size = labels.size if labels.ndim == 1 else f"shape {labels.shape}"
+        raise ValueError(f"{who} returned {size} labels for {n_states} states")
+    bad = labels[(labels < 0) | (labels > n_modes)]
+    if bad.size:
+        raise ValueError(f"{who} returned label {int(bad[0])}: labels must lie in 0..{n_modes} "
+                         "(0 = not identified, k = mode k; -1 marks divergence and is set by "
+                         "basin_fractions)")
+    return labels.astype(np.int64)

@@ -71,8 +71,13 @@ from ..design.search import DEFAULT_SCREEN, SCREEN_MODES
 from ..averaging.axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from ..model.forcing import HeavisideForcing, SignForcing
 from ..resonance.screen import locking_screen
+from .._util.validation import (ArgumentTypeError, as_choice, as_finite_scalar, as_int,
+                                as_mapping, as_positive_scalar, as_seed)
+from ..simulation.basins import MAX_ICS
 from .cluster import is_dask_client, worker_count
-from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
+from .store import store_path
+from .sweeps import (MAX_POINTS, ChainFromQ, ChainFromQTilde, basin_row, check_basin_options,
+                     read_store, sweep)
 
 #: A frequency ratio within this relative distance of a harmonic (see
 #: :func:`resonance_margin`) counts as near resonance.  The designs keep 5-20 % where they
@@ -359,26 +364,36 @@ class MapSettings:
     screen: str = DEFAULT_SCREEN
 
     def __post_init__(self):
-        if self.plane not in PLANES:
-            raise ValueError(f"`plane` must be one of {tuple(PLANES)}, got {self.plane!r}")
-        for name in ("n_cells", "n_ics", "probe_ics"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"`{name}` must be a positive integer, got {value!r}")
-        if self.screen not in SCREEN_MODES:
-            raise ValueError(f"`screen` must be one of {SCREEN_MODES}, got {self.screen!r}")
-        if "screen" in self.design:
+        # checked, not converted: the settings are stored and compared as given
+        as_choice(self.plane, "plane", tuple(PLANES))
+        as_int(self.n_cells, "n_cells", minimum=1, maximum=math.isqrt(MAX_POINTS))
+        as_int(self.n_ics, "n_ics", minimum=1, maximum=MAX_ICS)
+        as_int(self.probe_ics, "probe_ics", minimum=1, maximum=MAX_ICS)
+        as_seed(self.seed)
+        as_positive_scalar(self.beta, "beta")
+        as_positive_scalar(self.eps, "eps")
+        as_finite_scalar(self.x0, "x0")
+        check_basin_options(self.options)
+        as_choice(self.screen, "screen", SCREEN_MODES)
+        if "screen" in as_mapping(self.design, "design", "design options"):
             raise ValueError("`design` must not hold 'screen': give it as `screen`")
+        self.builder()            # the design options, as the sweep's builder checks them
 
     @classmethod
     def from_stored(cls, stored: dict) -> "MapSettings":
         """The settings a store's JSON records (``screen`` ``"off"`` when it has none)."""
+        if not isinstance(stored, dict):
+            raise ArgumentTypeError(f"`stored` must be a dict of MapSettings fields (a map's "
+                                    f"settings JSON), got {type(stored).__name__}")
+        unknown = sorted(set(stored) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"`stored` has unknown settings {unknown}")
         return cls(**{"screen": "off", **stored})
 
     @classmethod
     def for_plane(cls, plane: str, **changes) -> "MapSettings":
         """Defaults of the book's chapters: eps 0.02 (sign, ch. 4), 0.05 (Heaviside, ch. 5)."""
-        eps = {"sign": 0.02, "heaviside": 0.05}.get(plane, 0.02)
+        eps = {"sign": 0.02, "heaviside": 0.05}.get(plane, 0.02) if isinstance(plane, str) else 0.02
         return cls(plane=plane, **{"eps": eps, **changes})
 
     @property
@@ -466,12 +481,13 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
     pandas.DataFrame
     """
     if not isinstance(settings, MapSettings):
-        raise ValueError(f"`settings` must be a MapSettings, got {type(settings).__name__}")
-    meta = None
-    if store is not None:
-        meta = settings_path(store)
+        raise ArgumentTypeError(f"`settings` must be a MapSettings, got {type(settings).__name__}")
+    path = store_path(store)            # a known suffix in an existing folder, or None
+    meta, claimed = None, False
+    if path is not None:
+        meta = settings_path(path)
         if meta.exists():
-            old = json.loads(meta.read_text()).get("settings")
+            old = _stored_settings(path)
             try:
                 same = MapSettings.from_stored(old) == settings
             except (TypeError, ValueError):
@@ -479,13 +495,23 @@ def simulated_map(settings: MapSettings, store=None, *, executor=None, n_workers
             if not same:
                 raise ValueError(f"`store` {str(store)!r} was made with other settings "
                                  f"({old}); remove it and {meta.name}, or choose another file")
+        elif path.exists():
+            raise ValueError(f"`store` {str(store)!r} has no settings file {meta.name} (deleted?): "
+                             "its cells cannot be matched to a grid; restore the file, or "
+                             "remove the store to compute the map afresh")
         else:   # claim the store for these settings before the first cell is written
-            Path(store).parent.mkdir(parents=True, exist_ok=True)
             meta.write_text(json.dumps({"settings": settings.to_dict()}, indent=1) + "\n")
+            claimed = True
     start, cpu = time.perf_counter(), _cpu_seconds()
     load = _load_average()
-    frame = sweep(settings.points(), settings.builder(), settings.study(), names=settings.names,
-                  executor=executor, n_workers=n_workers, store=store, progress=progress)
+    try:
+        frame = sweep(settings.points(), settings.builder(), settings.study(),
+                      names=settings.names, executor=executor, n_workers=n_workers, store=store,
+                      progress=progress)
+    except BaseException:
+        if claimed and not path.exists():     # refused or stopped before its first cell
+            meta.unlink(missing_ok=True)
+        raise
     if meta is not None:
         import datetime
         import os
@@ -548,8 +574,34 @@ def read_map(store):
     for c in ("predicted", "missing", "extra", "reason", "probe_fraction", "efolds"):
         # a store written before a column existed reads it as empty
         frame[c] = frame[c].fillna("").astype(str) if c in frame.columns else ""
-    meta = json.loads(settings_path(store).read_text())
-    return frame, MapSettings.from_stored(meta["settings"])
+    settings = MapSettings.from_stored(_stored_settings(store))
+    if len(frame) > settings.n_cells ** 2:
+        raise ValueError(f"`store` {str(store)!r} holds {len(frame)} rows, its settings "
+                         f"({settings_path(store).name}) a map of {settings.n_cells ** 2} cells: "
+                         "they do not belong together")
+    return frame, settings
+
+
+def _stored_settings(store) -> dict:
+    """The settings recorded next to ``store`` (:func:`settings_path`); a missing or
+    damaged file is a ``ValueError`` naming it."""
+    meta = settings_path(store)
+    try:
+        text = meta.read_text()
+    except FileNotFoundError:
+        raise ValueError(f"`store` settings file {str(meta)!r} is missing: a map is not read "
+                         "without its settings (restore it, or compute the map again)") from None
+    except OSError as exc:
+        raise ValueError(f"`store` settings file {str(meta)!r} cannot be read "
+                         f"({exc.strerror})") from None
+    try:
+        record = json.loads(text)
+    except ValueError:
+        record = None
+    if not isinstance(record, dict) or not isinstance(record.get("settings"), dict):
+        raise ValueError(f"`store` settings file {str(meta)!r} is damaged (not a JSON record "
+                         "with 'settings'): restore it, or remove it and the store")
+    return record["settings"]
 
 
 def agreement_summary(frame) -> dict:

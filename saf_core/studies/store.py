@@ -53,8 +53,9 @@ class StoreError(ValueError):
 def store_path(store, name: str = "store", *, writing: bool = True) -> Path | None:
     """``store`` as a :class:`~pathlib.Path` with a known suffix (None stays None).
 
-    When ``writing``, its folder must exist (no folder is created silently) and be a
-    writable directory.
+    When ``writing``, its folder must exist (no folder is created silently) and accept a
+    new file (tried with a temporary one: ``/proc`` passes every permission test and takes
+    none).
     """
     if store is None:
         return None
@@ -72,6 +73,13 @@ def store_path(store, name: str = "store", *, writing: bool = True) -> Path | No
             raise ValueError(f"`{name}` folder {str(folder)!r} is not writable")
         if path.exists() and not path.is_file():
             raise ValueError(f"`{name}` {str(path)!r} exists and is not a file")
+        try:
+            with tempfile.NamedTemporaryFile(prefix=f".{path.name}.", suffix=".probe",
+                                             dir=folder):
+                pass
+        except OSError as exc:
+            raise ValueError(f"`{name}` folder {str(folder)!r} does not accept new files "
+                             f"({exc.strerror})") from None
     return path
 
 
@@ -320,8 +328,14 @@ class StoreLock:
             if same:
                 break
             os.close(fd)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, str(os.getpid()).encode(), 0)
+        except OSError as exc:      # a full disk: leave no lock file behind
+            os.unlink(self.lock_path)
+            os.close(fd)
+            raise OSError(exc.errno, f"`store` {str(self.path)!r}: its lock file could not be "
+                                     f"written ({exc.strerror})") from None
         self.fd = fd
         return self
 

@@ -26,7 +26,7 @@ from functools import partial
 import numpy as np
 
 from ..simulation.basins import basin_fractions
-from ..design.targets import design_for_q, design_for_q_tilde
+from ..design.targets import check_design_options, design_for_q, design_for_q_tilde
 from ..resonance.screen import stability_code
 from ..model.forcing import HeavisideForcing, SignForcing
 
@@ -59,6 +59,7 @@ def _design_options(options, design):
     if unknown:
         raise ValueError(f"`design` has unknown {design_name} options {unknown}; "
                          f"accepted: {sorted(accepted)}")
+    check_design_options(options)
     return dict(options)
 
 
@@ -163,19 +164,25 @@ class BasinStudy:
     def __post_init__(self):
         object.__setattr__(self, "n_ics", as_int(self.n_ics, "n_ics", minimum=1))
         object.__setattr__(self, "seed", as_seed(self.seed))
-        if not isinstance(self.options, Mapping):
-            raise ArgumentTypeError(f"`options` must be a dict of basin_fractions options, "
-                                    f"got {self.options!r}")
-        accepted = set(inspect.signature(basin_fractions).parameters) - {
-            "ch", "forcing", "n_ics", "seed", "executor"}
-        unknown = sorted(set(self.options) - accepted)
-        if unknown:
-            raise ValueError(f"`options` has unknown basin_fractions options {unknown}")
+        check_basin_options(self.options)
 
     def __call__(self, ch, forcing) -> dict:
         options = {"n_workers": 1, "progress": False, **self.options}
         bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
         return basin_row(ch, forcing, bf)
+
+
+def check_basin_options(options) -> None:
+    """``options`` must be a dict of keyword arguments of :func:`basin_fractions` (those a
+    per-point study leaves to its caller)."""
+    if not isinstance(options, Mapping):
+        raise ArgumentTypeError(f"`options` must be a dict of basin_fractions options, "
+                                f"got {options!r}")
+    accepted = set(inspect.signature(basin_fractions).parameters) - {
+        "ch", "forcing", "n_ics", "seed", "executor"}
+    unknown = sorted(set(options) - accepted)
+    if unknown:
+        raise ValueError(f"`options` has unknown basin_fractions options {unknown}")
 
 
 def basin_row(ch, forcing, bf) -> dict:
@@ -206,9 +213,13 @@ def _evaluate(point, build, study) -> dict:
     """One point: ``study(*build(point))``; an unreachable point (ValueError, e.g. a
     DesignError) becomes a row with its message, so it is not retried forever."""
     try:
-        ch, forcing = build(point)
+        built = build(point)
     except ValueError as exc:
         return {"error": " ".join(str(exc).split()) or type(exc).__name__}
+    if not (isinstance(built, tuple) and len(built) == 2):
+        raise ArgumentTypeError(f"`build` must return (chain, forcing), got "
+                                f"{type(built).__name__} at point {tuple(point)}")
+    ch, forcing = built
     row = study(ch, forcing)
     if not isinstance(row, Mapping):
         raise ArgumentTypeError(f"`study` must return a dict of scalars, got "
@@ -378,6 +389,9 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
     if executor is not None and not (hasattr(executor, "submit")
                                      or hasattr(executor, "get_executor")):
         raise ArgumentTypeError("`executor` must be a concurrent.futures.Executor or a dask Client")
+    if executor is None or isinstance(executor, ProcessPoolExecutor):   # (dask cloudpickles)
+        _check_picklable(build, "build")
+        _check_picklable(study, "study")
     if hasattr(build, "check_point"):
         for p in pts:
             build.check_point(p)
@@ -390,6 +404,18 @@ def sweep(points, build, study=None, *, names=None, executor: Executor | None = 
         rows = {} if overwrite else _stored_rows(path, identity, names)
         return _run(pts, build, study, names, executor, n_workers, path, identity, rows,
                     progress)
+
+
+def _check_picklable(obj, name: str) -> None:
+    """A process pool sends ``obj`` to its workers: it must pickle."""
+    import pickle
+
+    try:
+        pickle.dumps(obj)
+    except (pickle.PicklingError, AttributeError, TypeError) as exc:
+        raise ArgumentTypeError(f"`{name}` must be picklable to run on a process pool ({exc}); "
+                                "use a module-level function or dataclass, or "
+                                "executor=ThreadPoolExecutor(...)") from None
 
 
 def _stored_rows(path, identity, names):
