@@ -200,11 +200,13 @@ def test_design_disk_cache_round_trip(tmp_path, monkeypatch):
     files = list(tmp_path.rglob("*.json"))
     assert files, "a design must leave a cache entry"
     stored = [json.loads(f.read_text()) for f in files]
-    assert any(s.get("masses") == ch.masses.tolist() for s in stored)
+    assert any(s["value"].get("masses") == ch.masses.tolist() for s in stored)
     # an unreadable entry is recomputed, never trusted
     for f in files:
         f.write_text("{not json")
-    again = saf.design_for_q(q, beta=0.031)
+    saf.design_for_q.cache_clear()
+    with pytest.warns(saf.DiskCacheWarning, match="not JSON"):
+        again = saf.design_for_q(q, beta=0.031)
     np.testing.assert_array_equal(again.masses, ch.masses)
 
 
@@ -227,7 +229,7 @@ def test_unreachable_design_error_is_cached_and_raised_again(tmp_path, monkeypat
     for _ in range(2):
         with pytest.raises(saf.DesignError, match="`q` .* is not reachable"):
             saf.design_for_q([1e-4, 1e4], beta=0.02, n_starts=2)
-    assert any("error" in json.loads(f.read_text()) for f in tmp_path.rglob("*.json"))
+    assert any("error" in json.loads(f.read_text())["value"] for f in tmp_path.rglob("*.json"))
 
 
 # -- switched systems reused ----------------------------------------------------------------

@@ -17,6 +17,7 @@ subset the tests use).  It prints, and returns as a dict from :func:`main`:
 """
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -210,9 +211,10 @@ def entry_points():
                                           beta=0.02, eps=0.02, x0=0.03, options={},
                                           design={}, screen="off")),
         "MapSettings.from_stored": (MapSettings.from_stored, dict(stored=tiny.to_dict())),
-        "simulated_map": (simulated_map, dict(settings=tiny, store=None,
-                                              executor=ThreadPoolExecutor(1), n_workers=None,
-                                              progress=False)),
+        # on this process's threads: a process pool forked from a process with threads
+        # running can deadlock in the child (the probe's own hang guard cannot stop it)
+        "simulated_map": (functools.partial(simulated_map, executor=ThreadPoolExecutor(1)),
+                          dict(settings=tiny, store=None, n_workers=None, progress=False)),
         "read_map": (read_map, dict(store=str(ROOT / "book" / "data" / "maps_sign.parquet"))),
         "labeller protocol": (labeller_output, dict(labeller=np.array([0]))),
         "design cache": (design_cache_entry, _valid_cache_value()),
