@@ -409,6 +409,8 @@ def test_a_sweep_that_cannot_write_its_lock_leaves_no_lock_and_names_the_store(t
     (lambda: saf.resonance_clusters([1, 2]), "`rows`"),
     (lambda: saf.two_dof_chain(1.05, 1.5, beta=0), "`beta`"),
     (lambda: saf.two_dof_chain(1.05, 1.5, beta=-0.02), "`beta`"),
+    (lambda: saf.two_dof_chain(1e308, 1.5, beta=0.02), "`frequency_ratio`"),
+    (lambda: saf.ResonantSlowFlow(TWO, SIGN, method=np.array([1.0, 2.0])), "`method`"),
 ])
 def test_resonance_entry_points_name_the_bad_argument(call, match):
     with pytest.raises(ValueError, match=match):
@@ -424,6 +426,8 @@ def test_valid_resonant_calls_are_unchanged():
     assert saf.resonant_stability_code(TWO, SIGN) == "US"
     assert RF.jacobian(A, 0.3).shape == (3, 3)
     assert RF.psi_average(A, nodes=8).shape == (2,)
+    empty = RF.integrate(A, 0.3, (0, 5), t_eval=[])
+    assert empty.success and empty.A.shape == (2, 0) and empty.psi.shape == (0,)
 
 
 # -- CLI ---------------------------------------------------------------------------------

@@ -85,9 +85,9 @@ from ..averaging import phase_average as pa
 from .kernel import curve_fourier, pair_alone, pair_curve, pair_from_sums
 from .locked import LockedState, ResonantTrajectory, ResultList
 from .pair_averages import heaviside_alone, heaviside_pair_averages, laurent_eval, sign_pair_averages
-from .._util.validation import (as_amplitudes, as_finite_scalar, as_int, as_mode_pair,
-                                as_output_times, as_positive_scalar, as_positive_vector,
-                                as_scalar_in, as_time_span)
+from .._util.validation import (as_amplitudes, as_choice, as_finite_scalar, as_int,
+                                as_mode_pair, as_output_times, as_positive_scalar,
+                                as_positive_vector, as_scalar_in, as_time_span)
 from ..model.checks import check_chain_forcing
 from ..model.chain import Chain
 from ..averaging.axial import axial_amplitudes
@@ -192,8 +192,7 @@ class ResonantSlowFlow:
     def __init__(self, chain: Chain, forcing, modes=(1, 2), ratio=(1, 1), detuning=None,
                  method: str = "auto"):
         check_chain_forcing(chain, forcing)
-        if method not in METHODS:
-            raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+        as_choice(method, "method", METHODS)
         self.chain = chain
         self.forcing = forcing
         self.i, self.j = (m - 1 for m in as_mode_pair(modes, chain.n))
@@ -467,7 +466,8 @@ class ResonantSlowFlow:
                 message="stopped: the state left the domain of the resonant flow (a pair "
                         "amplitude reached zero, or a step overflowed); a shorter `t_span` "
                         "or a smaller `rtol` may help")
-        return ResonantTrajectory(t=sol.t, A=sol.y[:-1], psi=sol.y[-1],
+        y = np.asarray(sol.y, dtype=float).reshape(self.n + 1, -1)   # t_eval=[]: no columns
+        return ResonantTrajectory(t=np.asarray(sol.t, dtype=float), A=y[:-1], psi=y[-1],
                                   success=bool(sol.success), message=sol.message)
 
     def psi_average(self, A, nodes: int = 256):

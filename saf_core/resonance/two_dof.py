@@ -12,6 +12,11 @@ from ..model.chain import AveragingValidityWarning, Chain
 from .flow import ResonantSlowFlow
 
 
+#: Largest ``omega_2/omega_1`` of :func:`two_dof_chain` (the family's tip mass falls as the
+#: fourth power of the ratio: far beyond this the masses leave the floating-point range).
+MAX_FREQUENCY_RATIO = 1e3
+
+
 def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
     """The 2-DOF chain ``masses=[1, mu]``, ``stiffnesses=[1, mu*kappa]`` with the given
     ``omega_2/omega_1`` and ``q`` (of eqs. 5-7), solved for ``(mu, kappa)`` by Newton's method.
@@ -29,8 +34,9 @@ def two_dof_chain(frequency_ratio: float, q: float, beta: float) -> Chain:
     ratio = as_finite_scalar(frequency_ratio, "frequency_ratio")
     q = as_finite_scalar(q, "q")
     beta = as_positive_scalar(beta, "beta")
-    if ratio <= 1:
-        raise ValueError(f"`frequency_ratio` must exceed 1, got {frequency_ratio!r}")
+    if not 1 < ratio <= MAX_FREQUENCY_RATIO:
+        raise ValueError(f"`frequency_ratio` must exceed 1 and be at most "
+                         f"{MAX_FREQUENCY_RATIO:g}, got {frequency_ratio!r}")
     if q <= 0:
         raise ValueError(f"`q` must be positive, got {q!r}")
 
