@@ -355,7 +355,10 @@ class SlowFlow:
         ``tol`` is cheaper, e.g. for Newton steps).  The sign-forcing flow is not
         differentiable at the origin: a ``ValueError`` is raised there.
         """
-        tol = as_scalar_in(tol, "tol", 0.0, MAX_JACOBIAN_TOL, closed="right")
+        tol = as_positive_scalar(tol, "tol")
+        if tol > MAX_JACOBIAN_TOL:
+            raise ValueError(f"`tol` must be at most {MAX_JACOBIAN_TOL:g} (an accuracy of dG/da, "
+                             f"which is of order one), got {tol!r}")
         A = as_amplitudes(A, self.n)
         flat = A.reshape(-1, self.n)
         if isinstance(self.forcing, SignForcing):
