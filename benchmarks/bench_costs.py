@@ -70,7 +70,7 @@ import time
 t0 = time.perf_counter()
 import saf_core as saf
 ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
-saf.basin_fractions(ch, saf.SignForcing(0.02), n_ics=40, progress=False)
+saf.basin_fractions(ch, saf.SignForcing(0.02), settings=saf.BasinSettings(n_ics=40), progress=False)
 print(time.perf_counter() - t0)
 """
 _FIRST_DESIGN = """

@@ -148,10 +148,11 @@ def _jit_row():
 def _basin_row():
     ch = saf.design_for_q((1.14, 1.19), beta=0.02)
     F = saf.SignForcing(0.02)
-    saf.basin_fractions(ch, F, n_ics=4, progress=False, t_max=1.0)     # warm up
+    saf.basin_fractions(ch, F, settings=saf.BasinSettings(n_ics=4, t_max=1.0),
+                        progress=False)     # warm up
     t0 = time.perf_counter()
-    bf = saf.basin_fractions(ch, F, n_ics=1000, seed=0, settle=False, t_max=40.0,
-                             progress=False)
+    settings = saf.BasinSettings(n_ics=1000, seed=0, settle=False, t_max=40.0)
+    bf = saf.basin_fractions(ch, F, settings=settings, progress=False)
     t_study = time.perf_counter() - t0
     tau = slowest_decay_time(ch)
     # baseline: event-restart solve_ivp on two of the same initial conditions, 2 decay

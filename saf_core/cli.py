@@ -217,8 +217,9 @@ def cmd_basins(args, out):
     path = _check_out(args, overwrite_exists=False) if args.out else None
     forcing = _make_forcing(args)
     ch = _make_chain(args, forcing)
-    bf = saf.basin_fractions(ch, forcing, n_ics=args.n_ics, seed=args.seed,
-                             scheme=args.scheme, t_max=args.t_max, n_workers=args.workers,
+    settings = saf.BasinSettings(n_ics=args.n_ics, seed=args.seed, scheme=args.scheme,
+                                 t_max=args.t_max)
+    bf = saf.basin_fractions(ch, forcing, settings=settings, n_workers=args.workers,
                              progress=not args.no_progress)
     print(f"{bf.n_ics} initial conditions ({args.scheme}), stability code "
           f"{saf.stability_code(ch, forcing)}; label k = mode-k limit cycle, 0 = other, "

@@ -1,6 +1,7 @@
 """Attractor labels and basin fractions against the paper's stability codes."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 from concurrent.futures import ProcessPoolExecutor
 
@@ -79,7 +80,7 @@ def test_uniform_scheme_fills_the_ball():
     (dict(radius=-1.0), "`radius`"), (dict(forcing=None), "`forcing`"),
 ])
 def test_sample_bad_input(kwargs, match):
-    args = dict(ch=chain_for_q((0.1, 0.1)), forcing=saf.SignForcing(EPS))
+    args = dict(chain=chain_for_q((0.1, 0.1)), forcing=saf.SignForcing(EPS))
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         saf.sample_initial_conditions(**args)
@@ -129,7 +130,6 @@ CODES = {(0.1, 0.1): "SUU", (1.067, 0.422): "SSU", (1.14, 1.19): "SSS",
          (2.678, 0.744): "USU", (0.1, 1.389): "SUS", (0.422, 3.0): "UUS", (1.711, 3.0): "USS"}
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("q", list(CODES))
 def test_basins_match_stability_code(q):
     """Sampled as in the paper, trajectories only reach the modes the code calls stable,
@@ -140,7 +140,7 @@ def test_basins_match_stability_code(q):
     code = CODES[q]
     assert saf.stability_code(ch, F) == code          # the chain realises the point
     stable = {k + 1 for k, c in enumerate(code) if c == "S"}
-    bf = saf.basin_fractions(ch, F, n_ics=120, seed=1, progress=False)
+    bf = saf.basin_fractions(ch, F, settings=saf.BasinSettings(n_ics=120, seed=1), progress=False)
     assert reached(bf) == stable
     assert bf.counts[0] == bf.counts[-1] == 0
     for k in range(3):
@@ -153,7 +153,8 @@ def test_basins_match_stability_code(q):
 
 def test_suu_all_mode_one_and_result_table():
     ch = chain_for_q((0.1, 0.1))
-    bf = saf.basin_fractions(ch, saf.SignForcing(EPS), n_ics=60, progress=False)
+    bf = saf.basin_fractions(ch, saf.SignForcing(EPS), settings=saf.BasinSettings(n_ics=60),
+                             progress=False)
     assert bf.fractions[1] == 1.0 and bf.stderr[1] == 0.0 and bf.modes_reached == (1,)
     frame = bf.to_frame()
     assert list(frame.columns) == ["label", "count", "fraction", "stderr", "locked"]
@@ -168,7 +169,8 @@ def test_suu_all_mode_one_and_result_table():
 
 def test_sss_reaches_all_three_with_standard_errors():
     ch = chain_for_q((1.14, 1.19))
-    bf = saf.basin_fractions(ch, saf.SignForcing(EPS), n_ics=100, seed=2, progress=False)
+    bf = saf.basin_fractions(ch, saf.SignForcing(EPS), settings=saf.BasinSettings(n_ics=100, seed=2),
+                             progress=False)
     assert reached(bf) == {1, 2, 3} and bf.counts[0] == 0
     rng = np.random.default_rng(0)
     for k in (1, 2, 3):
@@ -195,9 +197,9 @@ class FinalAmplitudeLabeller:
 def test_a_user_labeller_replaces_the_limit_cycle_test():
     ch = chain_for_q((0.1, 0.1))
     F = saf.SignForcing(EPS)
-    settings = saf.BasinSettings(t_max=2.0, window=1.0, settle=False)
-    bf = saf.basin_fractions(ch, F, n_ics=12, seed=1, progress=False, settings=settings,
-                             labeller=FinalAmplitudeLabeller(ch))
+    settings = saf.BasinSettings(n_ics=12, seed=1, t_max=2.0, window=1.0, settle=False)
+    bf = saf.basin_fractions(ch, F, settings=settings, labeller=FinalAmplitudeLabeller(ch),
+                             progress=False)
     expected = np.argmax(bf.amplitudes, axis=1) + 1    # the labeller's rule, from the result
     np.testing.assert_array_equal(bf.labels, expected)
     assert np.all(bf.t_final == pytest.approx(2.0 * bf.decay_time)) and bf.t_max == 2.0
@@ -208,41 +210,40 @@ def test_a_user_labeller_replaces_the_limit_cycle_test():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(settings=saf.BasinSettings(), t_max=3.0), "`settings`"),
-    (dict(settings={"t_max": 3.0}), "`settings`"),
-    (dict(labeller=object()), "`labeller`"),
-    (dict(labeller=saf.LimitCycleLabeller(chain_for_q((0.1, 0.1)), saf.SignForcing(EPS)),
-          amp_rtol=0.2), "`labeller`"),
+    (dict(settings={"n_ics": 4, "t_max": 3.0}), "`settings`"),
+    (dict(settings=saf.BasinSettings(n_ics=4), labeller=object()), "`labeller`"),
 ])
-def test_settings_and_labeller_conflicts(kwargs, match):
+def test_settings_and_labeller_must_be_the_objects(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        saf.basin_fractions(chain_for_q((0.1, 0.1)), saf.SignForcing(EPS), n_ics=4,
-                            progress=False, **kwargs)
+        saf.basin_fractions(chain_for_q((0.1, 0.1)), saf.SignForcing(EPS), progress=False,
+                            **kwargs)
 
 
 def test_process_pool_and_threads_agree_and_settling_only_saves_time():
     ch = chain_for_q((1.067, 0.422))
     F = saf.SignForcing(EPS)
-    base = saf.basin_fractions(ch, F, n_ics=24, seed=5, progress=False, n_workers=1)
+    settings = saf.BasinSettings(n_ics=24, seed=5)
+    base = saf.basin_fractions(ch, F, settings=settings, progress=False, n_workers=1)
     with ProcessPoolExecutor(max_workers=2) as pool:
-        pooled = saf.basin_fractions(ch, F, n_ics=24, seed=5, progress=False, executor=pool)
+        pooled = saf.basin_fractions(ch, F, settings=settings, progress=False, executor=pool)
     np.testing.assert_array_equal(base.labels, pooled.labels)
     np.testing.assert_array_equal(base.amplitudes, pooled.amplitudes)
-    full = saf.basin_fractions(ch, F, n_ics=24, seed=5, progress=False, settle=False)
+    full = saf.basin_fractions(ch, F, settings=saf.BasinSettings(n_ics=24, seed=5, settle=False),
+                               progress=False)
     np.testing.assert_array_equal(base.labels, full.labels)
     assert np.all(full.t_final == pytest.approx(40 * full.decay_time))
     assert np.all(base.t_final < full.t_final) and base.settled.all()
 
 
 # -- Heaviside: Fig. 8(a)-(c) and Fig. 10 ---------------------------------------------
-@pytest.mark.slow
 @pytest.mark.parametrize("q2, q4", [(1.66, 1.23), (1.55, 1.55), (1.23, 1.77)])
 def test_heaviside_four_dof_lands_only_in_modes_two_and_four(q2, q4):
     eps = 0.05
     ch = chain_for_q_tilde(q2, q4, eps)
     qt = ch.q_tilde(eps)
     assert qt[0] < 1 and qt[2] < 1
-    bf = saf.basin_fractions(ch, saf.HeavisideForcing(eps, 0.03), n_ics=60, progress=False)
+    bf = saf.basin_fractions(ch, saf.HeavisideForcing(eps, 0.03), settings=saf.BasinSettings(n_ics=60),
+                             progress=False)
     assert reached(bf) <= {2, 4} and reached(bf)
     assert bf.counts[0] == bf.counts[-1] == 0
 
@@ -250,10 +251,10 @@ def test_heaviside_four_dof_lands_only_in_modes_two_and_four(q2, q4):
 def test_heaviside_sdof_grows_or_decays_with_the_sign_of_x0():
     ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.02)
     eps = 1.67 * 0.02
-    up = saf.basin_fractions(ch, saf.HeavisideForcing(eps, 0.03), n_ics=20, progress=False)
+    up = saf.basin_fractions(ch, saf.HeavisideForcing(eps, 0.03), settings=saf.BasinSettings(n_ics=20),
+                             progress=False)
     assert up.fractions[1] == 1.0
-    down = saf.basin_fractions(ch, saf.HeavisideForcing(eps, -0.03), n_ics=20,
-                               progress=False, ics=up.initial)
+    down = saf.basin_fractions(ch, saf.HeavisideForcing(eps, -0.03), up.initial, progress=False)
     assert down.counts[0] == 20 and np.all(down.amplitudes < 1e-8)
 
 
@@ -293,6 +294,9 @@ def test_steady_amplitude_error_shrinks_linearly_with_the_small_parameter():
         assert errs[-1] < 0.05
 
 
+RUN_KEYS = {f.name for f in dataclasses.fields(saf.BasinSettings)}
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(n_ics=0), "`n_ics`"), (dict(t_max=-1), "`t_max`"), (dict(window=0), "`window`"),
     (dict(window=50.0), "`window`"), (dict(settle_checks=0), "`settle_checks`"),
@@ -300,8 +304,8 @@ def test_steady_amplitude_error_shrinks_linearly_with_the_small_parameter():
     (dict(n_workers=0), "`n_workers`"), (dict(forcing=None), "`forcing`"),
 ])
 def test_basin_bad_input(kwargs, match):
-    args = dict(ch=chain_for_q((0.1, 0.1)), forcing=saf.SignForcing(EPS), n_ics=4,
-                progress=False)
+    args = dict(chain=chain_for_q((0.1, 0.1)), forcing=saf.SignForcing(EPS), progress=False)
+    run = {"n_ics": 4, **{k: kwargs.pop(k) for k in list(kwargs) if k in RUN_KEYS}}
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
-        saf.basin_fractions(**args)
+        saf.basin_fractions(**args, settings=saf.BasinSettings(**run))

@@ -24,7 +24,6 @@ def heaviside_for(ch, q_tilde=1.4, x0_factor=0.003):
     return saf.HeavisideForcing(eps, x0_factor * ch.tip[-1])
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("ratio, q", [(1.02, 1.5), (1.05, 1.0), (1.05, 1.5), (1.1, 1.0), (1.2, 1.5)])
 def test_sign_one_to_one_stable_locked_states_are_reached(ratio, q):
     ch = two_dof_chain(ratio, q, BETA)
@@ -43,7 +42,6 @@ def _mode1_locked(q):
     return ch, weakest_locked_state(rf, 1), mode2
 
 
-@pytest.mark.slow
 def test_shifted_stability_boundary_of_mode_one_near_one_to_one():
     q_c = one_to_one_boundary(1.05, SIGN, BETA, q_range=(1.7, 1.97), xtol=1e-3)
     assert q_c is not None
@@ -62,7 +60,6 @@ def test_shifted_stability_boundary_of_mode_one_near_one_to_one():
     np.testing.assert_allclose(end, mode2_above[0].amplitudes, rtol=0.02)
 
 
-@pytest.mark.slow
 def test_sign_three_to_one_partner_is_driven_by_the_third_harmonic():
     ch = two_dof_chain(3.05, 1.0, BETA)
     rf = ResonantSlowFlow(ch, SIGN, (1, 2), (3, 1))
@@ -72,7 +69,6 @@ def test_sign_three_to_one_partner_is_driven_by_the_third_harmonic():
     np.testing.assert_allclose(end, s.amplitudes, rtol=0.02)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("ratio, pr", [(1.05, (1, 1)), (2.05, (2, 1))])
 def test_heaviside_locked_states_are_reached(ratio, pr):
     ch = two_dof_chain(ratio, 1.0, BETA)
@@ -85,7 +81,6 @@ def test_heaviside_locked_states_are_reached(ratio, pr):
         assert end[s.partner - 1] > 0.05 * end[s.dominant - 1]
 
 
-@pytest.mark.slow
 def test_basin_labels_name_locked_cycles_by_their_dominant_mode():
     ch = two_dof_chain(1.05, 1.5, BETA)
     locked = saf.LockedCycleLabeller(ch, SIGN)
@@ -100,13 +95,12 @@ def test_basin_labels_name_locked_cycles_by_their_dominant_mode():
         xs, vs = dataclasses.replace(s, amplitudes=s.amplitudes * np.where(
             np.arange(2) == s.partner - 1, 2.0, 1.0)).initial_state(ch)
         assert locked.label_states([xs], [vs], [np.nan])[0] == plain.label_states([xs], [vs], [np.nan])[0]
-    bf = saf.basin_fractions(ch, SIGN, n_ics=8, seed=2, progress=False, n_workers=1)
+    bf = saf.basin_fractions(ch, SIGN, settings=saf.BasinSettings(n_ics=8, seed=2), progress=False, n_workers=1)
     assert bf.locked_modes == (1, 2)
     assert bf.fractions[0] == 0.0 and bf.fractions[1] + bf.fractions[2] == 1.0
     assert bf.to_frame().set_index("label").loc[[1, 2], "locked"].all()
 
 
-@pytest.mark.slow
 def test_three_mutually_near_modes_form_a_cluster_the_pair_flow_cannot_answer():
     # modes 4, 5, 6 of this 6-mass chain (chapter 7's study) lie within 7 % of each other;
     # the pair flow (5, 6) has only a mode-6 locked state, the exact motion from either
@@ -127,7 +121,6 @@ def test_three_mutually_near_modes_form_a_cluster_the_pair_flow_cannot_answer():
     assert end[4] > end[5] > end[3] > 0.2 * end[4]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("q, clear", [(1.5, True), (1.95, False)])
 def test_the_designers_screen_agrees_with_the_locked_states_and_the_exact_motion(q, clear):
     """One chain each side of the mode-1 locking width at omega_2/omega_1 = 1.05: the screen

@@ -223,11 +223,11 @@ def test_modal_amplitudes_of_a_free_mode():
     (dict(max_switches=0), "`max_switches`"),
     (dict(max_switches=2.5), "`max_switches`"),
     (dict(forcing="sign"), "`forcing`"),
-    (dict(ch="chain"), "`ch`"),
+    (dict(chain="chain"), "`chain`"),
     (dict(divergence_bound=-1.0), "`divergence_bound`"),
 ])
 def test_bad_input(kwargs, match):
-    args = dict(ch=CHAINS[2], forcing=FORCINGS["sign"], x0=[0.1, 0.0], v0=[0.0, 0.0],
+    args = dict(chain=CHAINS[2], forcing=FORCINGS["sign"], x0=[0.1, 0.0], v0=[0.0, 0.0],
                 t_span=(0.0, 10.0))
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):

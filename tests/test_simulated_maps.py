@@ -101,12 +101,15 @@ def test_continuation_tells_transients_from_settled_states():
     ch = saf.design_for_q([1.6, 1.6], beta=0.02)
     opts = {"n_workers": 1, "progress": False}
     short = {**opts, "window": 0.5}
-    early = saf.basin_fractions(ch, SIGN, n_ics=8, seed=1, t_max=2.0, settle=False, **short)
+    early = saf.basin_fractions(ch, SIGN, settings=saf.BasinSettings(n_ics=8, seed=1, t_max=2.0,
+                                                                     settle=False, window=0.5),
+                                **opts)
     on_the_way = np.flatnonzero(early.labels == 0)
     assert on_the_way.size >= 4
     moving = _still_moving(ch, SIGN, early, on_the_way, short, t_max=2.0)
     assert moving.sum() > on_the_way.size / 2
-    late = saf.basin_fractions(ch, SIGN, n_ics=4, seed=1, settle=False, **opts)
+    late = saf.basin_fractions(ch, SIGN, settings=saf.BasinSettings(n_ics=4, seed=1, settle=False),
+                               **opts)
     assert (late.labels > 0).all()
     drift, labels = _continued(ch, SIGN, late, [0, 1, 2, 3], opts, t_max=40.0)
     assert (drift < DRIFT).all() and labels.tolist() == late.labels.tolist()
@@ -119,14 +122,14 @@ def test_missing_mode_whose_probes_settle_off_amplitude_is_amplitude_off():
     heav = saf.HeavisideForcing(0.05, 0.03)
     ch = saf.design_for_q_tilde([None, 1.9375, None, 1.3125], eps=0.05, beta=0.02)
     opts = {"n_workers": 1, "progress": False}
-    probe = saf.basin_fractions(ch, heav, ics=_probe_ics(ch, heav, 2, 4, seed=2), **opts)
+    probe = saf.basin_fractions(ch, heav, _probe_ics(ch, heav, 2, 4, seed=2), **opts)
     assert probe.fractions[2] < 0.5          # not a tiny basin
     off, ratio = _off_prediction(ch, heav, probe, amp_rtol=0.1, freq_rtol=0.01,
                                  other_factor=3.0)
     assert off.all() and (ratio > 1.2).all()
     drift, labels = _continued(ch, heav, probe, np.arange(4), opts, t_max=40.0)
     assert (drift < DRIFT).all() and (labels == 0).all()
-    reasons = _label0_reasons(ch, heav, probe, off, opts, MapCellStudy().settings(), 4,
+    reasons = _label0_reasons(ch, heav, probe, off, opts, MapCellStudy().basin_settings(), 4,
                               near=True)
     assert reasons == {"amplitude off"}
 
@@ -246,7 +249,7 @@ def test_switched_system_is_shared_by_equal_chains_only():
 
 
 def test_switched_system_rejects_bad_arguments():
-    with pytest.raises((TypeError, ValueError), match="`ch`"):
+    with pytest.raises((TypeError, ValueError), match="`chain`"):
         switched_system("chain", SIGN)
     ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
     with pytest.raises((TypeError, ValueError), match="`forcing`"):

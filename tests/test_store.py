@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import os
 import stat
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -16,8 +15,7 @@ from saf_core import StoreError
 from saf_core.cli import main
 from saf_core import BasinStudy, CodeStudy, ChainFromQ, ChainFromQTilde, sweep
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import probe_inputs  # noqa: E402
+import probe_inputs  # tests/probe_inputs.py, beside reference_averages.py
 
 POINTS = [(0.3,), (1.0,), (3.0,)]
 

@@ -101,7 +101,8 @@ def test_default_process_pool_runs_basin_study(tmp_path):
     # eq. 6-7: q < 0.5 only mode 1 stable, q > 2 only mode 2
     assert df["modes_reached"].tolist() == ["1", "2"]
     assert df["code"].tolist() == ["SU", "US"]
-    direct = saf.basin_fractions(*ChainFromQ()((0.3,)), n_ics=12, seed=0, progress=False)
+    direct = saf.basin_fractions(*ChainFromQ()((0.3,)), settings=saf.BasinSettings(n_ics=12, seed=0),
+                                 progress=False)
     assert df["f_mode1"][0] == direct.fractions[1]
 
 
@@ -122,8 +123,9 @@ def test_dask_local_cluster(tmp_path):
         df = sweep(POINTS_2DOF, ChainFromQ(), CodeStudy(), executor=client,
                    store=tmp_path / "dask.parquet", progress=False)
         ch, forcing = ChainFromQ()((1.0,))
-        on_dask = saf.basin_fractions(ch, forcing, n_ics=8, executor=client, progress=False)
-    local = saf.basin_fractions(ch, forcing, n_ics=8, progress=False)
+        on_dask = saf.basin_fractions(ch, forcing, settings=saf.BasinSettings(n_ics=8),
+                                      executor=client, progress=False)
+    local = saf.basin_fractions(ch, forcing, settings=saf.BasinSettings(n_ics=8), progress=False)
     np.testing.assert_array_equal(on_dask.labels, local.labels)
     assert df["code"].tolist() == ["SU", "SS", "US"]
     assert read_store(tmp_path / "dask.parquet").shape[0] == 3

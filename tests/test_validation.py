@@ -4,8 +4,6 @@ points with arbitrary bad values."""
 from __future__ import annotations
 
 import io
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +14,7 @@ import saf_core as saf
 from saf_core.cli import build_parser, main
 from saf_core import ChainFromQ, CodeStudy, sweep
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import probe_inputs  # noqa: E402
+import probe_inputs  # tests/probe_inputs.py, beside reference_averages.py
 
 CH = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
 SIGN = saf.SignForcing(0.02)
@@ -44,10 +41,10 @@ SF = saf.SlowFlow(CH, SIGN)
     (lambda: saf.modal_amplitudes(None, CH), "`res`"),
     (lambda: saf.modal_amplitudes((np.zeros(3), np.zeros(3)), CH), "`res`"),
     (lambda: saf.modal_amplitudes((np.full(2, np.nan), np.zeros(2)), CH), "`res`"),
-    (lambda: saf.modal_amplitudes((np.zeros(2), np.zeros(2)), "chain"), "`ch`"),
+    (lambda: saf.modal_amplitudes((np.zeros(2), np.zeros(2)), "chain"), "`chain`"),
     (lambda: saf.mixed_points(CH, SIGN, modes=(1.5, 2)), "`modes`"),
-    (lambda: saf.basin_fractions(CH, SIGN, n_ics=2, settle="no", progress=False), "`settle`"),
-    (lambda: saf.basin_fractions(CH, SIGN, n_ics=0, progress=False), "`n_ics`"),
+    (lambda: saf.BasinSettings(n_ics=2, settle="no"), "`settle`"),
+    (lambda: saf.BasinSettings(n_ics=0), "`n_ics`"),
     (lambda: saf.design_for_q([0.7], beta=0.02, harmonics="even"), "`harmonics`"),
     (lambda: saf.simulate(CH, SIGN, [0, 0], [0.01, 0], (0, 1), max_switches=10**20),
      "`max_switches`"),

@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from saf_core import (LockedCycleLabeller, axial_eigenvalues, basin_fractions, modal_amplitudes,
-                      read_map, simulate)
+from saf_core import LockedCycleLabeller, axial_eigenvalues, modal_amplitudes, read_map, simulate
 from saf_core.simulation.basins import slowest_decay_time
 from saf_core.studies.simulated_maps import cell_chain
+from saf_core.studies.sweeps import study_basins
 
 
 def _leave_time(ch, forcing, labeller, x0, v0, k, tau, t_end):
@@ -102,8 +102,8 @@ def main(argv=None) -> int:
         for _, row in frame[(frame["error"] == "") & (frame["extra"] != "")].iterrows():
             ch = cell_chain(row, settings)
             tau = slowest_decay_time(ch)
-            bf = basin_fractions(ch, forcing, n_ics=settings.n_ics, seed=settings.seed,
-                                 n_workers=1, progress=False, **settings.options)
+            bf = study_basins(ch, forcing, settings.options, n_ics=settings.n_ics,
+                              seed=settings.seed)
             labeller = LockedCycleLabeller(ch, forcing)
             growth = axial_eigenvalues(ch, forcing)
             for k in (int(v) for v in row["extra"].split(",")):
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
                         "t_leave": t_leave, "efolds_to_leave": rate * tau * t_leave,
                         "left": bool(np.isfinite(t_leave))})
                     print(records[-1], flush=True)
-    summary = {**summarise(records, t_max=settings.study().settings()["t_max"]),
+    summary = {**summarise(records, t_max=settings.study().basin_settings().t_max),
                "t_end_decay_times": args.t_end,
                "runs_per_mode": args.runs, "seconds": round(time.perf_counter() - start, 1),
                "cpu_seconds": round(time.process_time() - cpu, 1),

@@ -15,6 +15,7 @@ import math
 import numpy as np
 from scipy import optimize, special
 
+from .._util.results import Results
 from .._util.validation import (ArgumentTypeError, as_int, as_positive_vector, as_scalar_in,
                           as_seed, snap_to_thresholds)
 from ..model.checks import check_chain_forcing
@@ -72,7 +73,7 @@ class CriticalPoint:
         return row
 
 
-class CriticalPoints(tuple):
+class CriticalPoints(Results):
     """An immutable sequence of :class:`CriticalPoint` with a table view.
 
     What :func:`axial_points`, :func:`mixed_points` and :func:`find_critical_points`
@@ -97,21 +98,6 @@ class CriticalPoints(tuple):
         if not all(isinstance(p, CriticalPoint) for p in points):
             raise TypeError("`points` must hold CriticalPoint objects")
         return super().__new__(cls, points)
-
-    def __add__(self, other):
-        return CriticalPoints(tuple(self) + tuple(other))
-
-    def __radd__(self, other):
-        return CriticalPoints(tuple(other) + tuple(self))
-
-    def __repr__(self) -> str:
-        return f"CriticalPoints({list(self)!r})"
-
-    def to_frame(self):
-        """Table (pandas DataFrame), one row per point (:meth:`CriticalPoint.as_row`)."""
-        import pandas as pd
-
-        return pd.DataFrame([p.as_row() for p in self])
 
 
 def _classify(eigenvalues):

@@ -73,6 +73,7 @@ class StabilityMap:
 
     @property
     def n_stable(self) -> np.ndarray:
+        """Number of stable single-mode cycles (letters ``S``) in each cell's code."""
         return np.vectorize(lambda c: c.count("S"))(self.code)
 
     def at(self, x: float, y: float) -> dict:

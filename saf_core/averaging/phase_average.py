@@ -50,6 +50,7 @@ def cluster(v):
 
 
 def cluster_derivative(v):
+    """``dt/dv`` of :func:`cluster`."""
     return np.pi / 2 * np.sin(np.pi * v)
 
 
@@ -84,6 +85,8 @@ class Column:
     sin_power: int = 0
 
     def exponents(self, mode: int) -> tuple[int, int]:
+        """``(cos power, sin power)`` of this column for ``mode``: its own powers on its mode,
+        ``(0, 0)`` on every other."""
         return (self.cos_power, self.sin_power) if mode == self.mode else (0, 0)
 
 

@@ -210,6 +210,7 @@ class SlowFlowTrajectory:
     message: str
 
     def to_frame(self):
+        """Table (pandas DataFrame): column ``t``, then ``A1..An``."""
         import pandas as pd
 
         df = pd.DataFrame(self.A.T, columns=[f"A{i + 1}" for i in range(self.A.shape[0])])
@@ -258,6 +259,7 @@ class SlowFlow:
 
     @property
     def n(self) -> int:
+        """Number of modes (masses) of the chain."""
         return self.chain.n
 
     # -- right-hand side -----------------------------------------------------------

@@ -81,6 +81,7 @@ class Problem:
 
     @property
     def dim(self) -> int:
+        """Number of free log parameters ``u``."""
         return self.transform.shape[1]
 
     def evaluate(self, u: np.ndarray):
@@ -98,6 +99,8 @@ class Problem:
 
     # -- residuals ------------------------------------------------------------
     def target_residual(self, u):
+        """Residual of the prescribed outputs, ``log outputs - log targets``, and its Jacobian in
+        ``u``."""
         _, y, _, dy = self.evaluate(u)
         return y[self.eq_idx] - self.log_target, dy[self.eq_idx]
 
@@ -458,6 +461,7 @@ def solve(problem: Problem, build, check_outputs, *, n_starts, seed, prepare=Non
 
 
 def failure_summary(candidates: list[Candidate]) -> str:
+    """The reasons the candidates failed, each with its count, as one line."""
     reasons: dict[str, int] = {}
     for c in candidates:
         reasons[c.reason] = reasons.get(c.reason, 0) + 1

@@ -348,8 +348,6 @@ def design_for_q(q, *, beta, mass_scale=None, stiffness_scale=1.0, omega1=None,
         return _widest_margin(design_for_q, q, dict(
             beta=beta, mass_scale=mass_scale, stiffness_scale=stiffness_scale, omega1=omega1,
             ratio_bound=ratio_bound, screen=screen, n_starts=n_starts, seed=seed))
-    if harmonics not in ("odd", "all"):
-        raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
     targets = as_positive_vector(q, "q")
     beta = as_positive_scalar(beta, "beta")
     if mass_scale is not None:
@@ -509,8 +507,6 @@ def design_for_q_tilde(q_tilde, *, eps, beta, mass_scale=None, free_max=DEFAULT_
             eps=eps, beta=beta, mass_scale=mass_scale, free_max=free_max,
             ratio_bound=ratio_bound, screen=screen, x0=x0, n_starts=n_starts, seed=seed),
             allowed=("all",))
-    if harmonics not in ("odd", "all"):
-        raise ValueError(f"`harmonics` must be 'odd' or 'all', got {harmonics!r}")
     targets = _as_targets_with_free(q_tilde, "q_tilde")
     eps = as_positive_scalar(eps, "eps")
     beta = as_positive_scalar(beta, "beta")

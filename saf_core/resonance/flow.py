@@ -83,7 +83,8 @@ from scipy import integrate, optimize
 
 from ..averaging import phase_average as pa
 from .kernel import curve_fourier, pair_alone, pair_curve, pair_from_sums
-from .locked import LockedState, ResonantTrajectory, ResultList
+from .._util.results import Results
+from .locked import LockedState, ResonantTrajectory
 from .pair_averages import heaviside_alone, heaviside_pair_averages, laurent_eval, sign_pair_averages
 from .._util.validation import as_amplitudes, as_finite_scalar
 from ..model.checks import check_chain_forcing
@@ -190,14 +191,17 @@ class ResonantSlowFlow:
 
     @property
     def n(self) -> int:
+        """Number of modes of the chain."""
         return self.chain.n
 
     @property
     def modes(self) -> tuple:
+        """The pair ``(i, j)``, 1-based."""
         return (self.i + 1, self.j + 1)
 
     @property
     def ratio(self) -> tuple:
+        """The ratio ``(p, r)``: ``r omega_j ~ p omega_i``."""
         return (self.p, self.r)
 
     def with_detuning(self, detuning: float) -> "ResonantSlowFlow":
@@ -511,7 +515,7 @@ class ResonantSlowFlow:
         x[2] = float(np.mod(x[2], 2 * np.pi))
         return x
 
-    def locked_points(self, n_psi: int = 6, tol: float = 1e-10) -> ResultList:
+    def locked_points(self, n_psi: int = 6, tol: float = 1e-10) -> Results:
         """Phase-locked critical points (both pair amplitudes non-zero, other modes at rest).
 
         Multi-start ``scipy.optimize.root`` on the pair's ``(A_i, A_j, psi)`` from a grid of
@@ -520,7 +524,7 @@ class ResonantSlowFlow:
 
         Returns
         -------
-        ResultList of LockedState, sorted by dominant mode then partner share.
+        Results of LockedState, sorted by dominant mode then partner share.
         """
         pair_rhs, sc = self._pair_system()
         fractions = (0.05, 0.3, 1.0)
@@ -535,7 +539,7 @@ class ResonantSlowFlow:
                 continue
             found.append(x)
         states = [self._make_state(x[:2] * sc, x[2]) for x in found]
-        return ResultList(sorted(states, key=lambda s: (s.dominant, s.partner_share)))
+        return Results(sorted(states, key=lambda s: (s.dominant, s.partner_share)))
 
     def _forced_partner_starts(self, sc):
         """Scaled starts on each mode's cycle with its partner at the driven response of the

@@ -1,4 +1,4 @@
-"""Results of the resonant slow flow: locked states, trajectories, and the tuple of records."""
+"""Results of the resonant slow flow: locked states and trajectories."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -7,15 +7,6 @@ import numpy as np
 
 from ..model.chain import Chain
 from ..averaging.slowflow import SlowFlowTrajectory
-
-
-class ResultList(tuple):
-    """A tuple of result records (frozen dataclasses with ``as_row``) with :meth:`to_frame`."""
-
-    def to_frame(self):
-        import pandas as pd
-
-        return pd.DataFrame([item.as_row() for item in self])
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +57,8 @@ class LockedState:
         return chain.from_modal(A * np.cos(theta), -chain.omega * A * np.sin(theta))
 
     def as_row(self) -> dict:
+        """One table row: label, pair, partner share, ``psi``, kind, stability, ``A1..`` and the
+        largest real part of the eigenvalues."""
         row = {"label": self.label, "dominant": self.dominant, "partner": self.partner,
                "partner_share": self.partner_share, "psi": self.psi, "kind": self.kind,
                "stable": self.stable}
@@ -81,6 +74,7 @@ class ResonantTrajectory(SlowFlowTrajectory):
     psi: np.ndarray
 
     def to_frame(self):
+        """Table (pandas DataFrame): ``t``, ``A1..An`` and ``psi``."""
         df = super().to_frame()
         df["psi"] = self.psi
         return df

@@ -9,13 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._util.validation import as_finite_scalar
+from .._util.validation import as_count, as_finite_scalar
 from ..model.checks import check_chain_forcing
 from ..model.chain import AveragingValidityWarning, Chain
 from ..averaging.axial import axial_eigenvalues, code_from_eigenvalues
 from ..model.forcing import HeavisideForcing
 from .flow import ResonantSlowFlow
-from .locked import ResultList
+from .._util.results import Results
 
 #: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
 #: examined, and locking widths are searched below it.  Widths measured with
@@ -63,6 +63,7 @@ class NearResonance:
     prediction_holds: bool
 
     def as_row(self) -> dict:
+        """One table row: the pair, its ratio, detuning, locking width and both stability answers."""
         return {"modes": self.modes, "ratio": f"{self.ratio[0]}:{self.ratio[1]}",
                 "frequency_ratio": self.frequency_ratio, "detuning": self.detuning,
                 "detuning/decay": self.detuning_in_decay_rates, "locking_width": self.locking_width,
@@ -155,7 +156,7 @@ def _locking_width(flow: ResonantSlowFlow, fallback: str, independent: str, rate
 
 
 def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool = True,
-                    scan: float | None = None) -> ResultList:
+                    scan: float | None = None) -> Results:
     """Mode pairs near a low-order frequency ratio and what the resonant flow says there.
 
     Every pair ``i < j`` is matched to its nearest coprime ratio ``p/r`` with
@@ -176,7 +177,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
 
     Returns
     -------
-    ResultList of NearResonance
+    Results of NearResonance
 
     Examples
     --------
@@ -186,12 +187,11 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
     [((1, 1), 'SS', 'US')]
     """
     check_chain_forcing(chain, forcing)
-    if isinstance(max_order, bool) or not isinstance(max_order, (int, np.integer)) or max_order < 1:
-        raise ValueError(f"`max_order` must be a positive integer, got {max_order!r}")
+    max_order = as_count(max_order, "max_order")
     scan = LOCKING_SCAN if scan is None else as_finite_scalar(scan, "scan")
     code = independent_code(chain, forcing)
     rows = []
-    for i, j, ratio, delta, in_rates in _candidate_pairs(chain, int(max_order)):
+    for i, j, ratio, delta, in_rates in _candidate_pairs(chain, max_order):
         if in_rates >= scan:
             continue
         flow = ResonantSlowFlow(chain, forcing, (i + 1, j + 1), ratio)
@@ -204,7 +204,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
                                   detuning=float(delta), detuning_in_decay_rates=float(in_rates),
                                   locking_width=float(width), independent=fallback,
                                   resonant=resonant, prediction_holds=resonant == fallback))
-    return ResultList(rows)
+    return Results(rows)
 
 
 #: Two near pairs that share a mode, each closer than this many decay rates to its ratio,
@@ -255,14 +255,14 @@ class LockingScreen:
         The pairs inside their locking width (``prediction_holds`` False).
     clusters : tuple of tuple
         Groups of :func:`resonance_clusters` linked by near-1:1 pairs.
-    examined : ResultList of NearResonance
+    examined : Results of NearResonance
         Every pair close enough to a low-order ratio to be examined.
     """
 
     clear: bool
     inside: tuple
     clusters: tuple
-    examined: ResultList
+    examined: Results
 
     def summary(self) -> str:
         """One line naming what makes the chain unclear (empty when it is clear)."""

@@ -91,7 +91,7 @@ MAX_ICS = 10_000_000
 
 
 
-def default_radius(ch: Chain, forcing) -> float:
+def default_radius(chain: Chain, forcing) -> float:
     """Radius of the sampled ball in modal amplitude space.
 
     Sign forcing: ``2 L_1`` with ``L_1`` from :func:`saf_core.averaging.critical.amplitude_bounds`
@@ -100,14 +100,14 @@ def default_radius(ch: Chain, forcing) -> float:
     when no mode has a limit cycle), which contains every single-mode cycle.
     """
     if isinstance(forcing, SignForcing):
-        return 2 * float(np.asarray(amplitude_bounds(ch, forcing))[0])
-    A_star = axial_amplitudes(ch, forcing)
+        return 2 * float(np.asarray(amplitude_bounds(chain, forcing))[0])
+    A_star = axial_amplitudes(chain, forcing)
     if np.any(np.isfinite(A_star)):
         return 2 * float(np.nanmax(A_star))
-    return 2 * abs(forcing.x0) / float(np.min(ch.tip)) or 1.0
+    return 2 * abs(forcing.x0) / float(np.min(chain.tip)) or 1.0
 
 
-def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
+def sample_initial_conditions(chain: Chain, forcing, n: int = 1000, seed: int = 0,
                               scheme: str = "paper", radius=None) -> InitialConditions:
     """Random initial conditions in modal amplitude space (Section 2.3.3).
 
@@ -129,13 +129,13 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
     >>> bool((ics.amplitudes[:2].sum(1) < ics.amplitudes[2:].sum(1)).all())
     True
     """
-    check_chain_forcing(ch, forcing, "ch")
+    check_chain_forcing(chain, forcing)
     n_ics = as_int(n, "n", minimum=1, maximum=MAX_ICS)
     as_choice(scheme, "scheme", SCHEMES)
     seed = as_seed(seed)
-    R = default_radius(ch, forcing) if radius is None else as_positive_scalar(radius, "radius")
+    R = default_radius(chain, forcing) if radius is None else as_positive_scalar(radius, "radius")
     rng = np.random.default_rng(seed)
-    dim = ch.n
+    dim = chain.n
     direction = np.abs(rng.standard_normal((n_ics, dim)))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     u = rng.random(n_ics)
@@ -150,8 +150,8 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
     A = direction * rho[:, None]
     theta = rng.uniform(0, 2 * np.pi, (n_ics, dim))
     y = A * np.cos(theta)
-    yd = -A * ch.omega * np.sin(theta)
-    x, v = ch.from_modal(y.T, yd.T)
+    yd = -A * chain.omega * np.sin(theta)
+    x, v = chain.from_modal(y.T, yd.T)
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
         raise ValueError(f"`radius` {R!r} is too large: the initial states overflow")
     return InitialConditions(x=x.T.copy(), v=v.T.copy(), amplitudes=A, phases=theta,
@@ -160,10 +160,18 @@ def sample_initial_conditions(ch: Chain, forcing, n: int = 1000, seed: int = 0,
 
 @dataclass(frozen=True)
 class BasinSettings:
-    """How long each run of a basin study goes and when it stops (validated, frozen).
+    """The settings of a basin study: how many initial conditions, sampled how, how long
+    each run goes and when it stops (validated, frozen).
 
     Parameters
     ----------
+    n_ics : int
+        Number of initial conditions :func:`sample_initial_conditions` draws (at most
+        ``MAX_ICS``).
+    seed : int
+        Seed of that sample.
+    scheme : {"paper", "uniform"}
+        Sampling scheme, see :func:`sample_initial_conditions`.
     t_max : float
         Time limit, in slowest decay times (:func:`slowest_decay_time`).
     window : float
@@ -176,12 +184,18 @@ class BasinSettings:
     max_switches : int or None
         Zeno guard per run (label 0 when hit); None: the simulator's default guard.
 
+    ``n_ics``, ``seed`` and ``scheme`` are not used when :func:`basin_fractions` is given
+    its initial conditions.
+
     Examples
     --------
     >>> BasinSettings(t_max=20.0).window
     1.0
     """
 
+    n_ics: int = 1000
+    seed: int = 0
+    scheme: str = "paper"
     t_max: float = 40.0
     window: float = 1.0
     settle: bool = True
@@ -189,6 +203,9 @@ class BasinSettings:
     max_switches: int | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "n_ics", as_int(self.n_ics, "n_ics", minimum=1, maximum=MAX_ICS))
+        object.__setattr__(self, "seed", as_seed(self.seed))
+        as_choice(self.scheme, "scheme", SCHEMES)
         object.__setattr__(self, "t_max", as_scalar_in(self.t_max, "t_max", 0.0, MAX_DECAY_TIMES,
                                                        closed="right"))
         object.__setattr__(self, "window", as_positive_scalar(self.window, "window"))
@@ -200,10 +217,10 @@ class BasinSettings:
             raise ValueError("`window` must not exceed `t_max`")
 
 
-def slowest_decay_time(ch: Chain) -> float:
+def slowest_decay_time(chain: Chain) -> float:
     """``max_i 2/(beta omega_i^2)``: the e-folding time of the slowest modal amplitude
     (the linear part of eq. 2)."""
-    return float(1.0 / np.min(ch.decay_rates))
+    return float(1.0 / np.min(chain.decay_rates))
 
 
 def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labeller,
@@ -322,6 +339,7 @@ class BasinResult:
 
     @property
     def n_ics(self) -> int:
+        """Number of initial conditions simulated."""
         return int(self.labels.size)
 
     @property
@@ -357,45 +375,41 @@ class BasinResult:
         return pd.DataFrame(cols)
 
 
-def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
-                    scheme: str = "paper", ics: InitialConditions | None = None,
+def basin_fractions(chain: Chain, forcing, ics: InitialConditions | None = None, *,
                     settings: BasinSettings | None = None, labeller=None,
-                    t_max: float | None = None, window: float | None = None,
-                    settle: bool | None = None, settle_checks: int | None = None,
-                    max_switches: int | None = None, amp_rtol: float | None = None,
-                    freq_rtol: float | None = None, other_factor: float | None = None,
                     executor: Executor | None = None, n_workers: int | None = None,
                     progress: bool = True) -> BasinResult:
     """Fractions of initial conditions reaching each single-mode limit cycle.
 
-    Three pieces: the initial conditions (:func:`sample_initial_conditions`, or ``ics``),
-    a labeller mapping states to labels (:class:`LockedCycleLabeller` -- single-mode and
-    phase-locked cycles -- or your own), and
-    the orchestration here.  Each initial condition is simulated exactly and checked
-    every ``window`` slowest decay times ``2/(beta omega_1^2)``: its state is labelled
-    (dominant frequency from the switches in the last interval).  A run stops once the
-    same positive label was found at ``settle_checks`` consecutive checks
-    (``settle=True``), or at ``t_max`` decay times, where it keeps the label of its final
-    state; a run that diverges (:func:`saf_core.simulation.simulate.divergence_bounds` with
-    :data:`BASIN_DIVERGENCE_FACTOR` and the sampling radius) is labelled -1.
+    Three pieces: the initial conditions (``ics``, or ``settings.n_ics`` drawn by
+    :func:`sample_initial_conditions`), a labeller mapping states to labels, and the
+    orchestration here.  Each initial condition is simulated exactly and checked
+    every ``settings.window`` slowest decay times ``2/(beta omega_1^2)``: its state is
+    labelled (dominant frequency from the switches in the last interval).  A run stops
+    once the same positive label was found at ``settings.settle_checks`` consecutive checks
+    (``settings.settle``), or at ``settings.t_max`` decay times, where it keeps the label of
+    its final state; a run that diverges (:func:`saf_core.simulation.simulate.divergence_bounds`
+    with :data:`BASIN_DIVERGENCE_FACTOR` and the sampling radius) is labelled -1.
 
     Parameters
     ----------
-    ch, forcing
-    n_ics, seed, scheme
-        Passed to :func:`sample_initial_conditions` (ignored when ``ics`` is given).
+    chain, forcing
     ics : InitialConditions, optional
+        The initial conditions; default ``sample_initial_conditions(chain, forcing,
+        settings.n_ics, settings.seed, settings.scheme)``.
     settings : BasinSettings, optional
-        Run settings; the keywords ``t_max, window, settle, settle_checks, max_switches``
-        are a shorthand for it (not both).
+        Sample size and run settings; default ``BasinSettings()``.
     labeller : optional
-        An object with ``label_states`` (see :class:`LimitCycleLabeller` for the
-        protocol); default ``LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol,
-        other_factor)`` (the tolerance keywords are only for the default).
+        An object with ``label_states`` (see :class:`~saf_core.simulation.labellers.LimitCycleLabeller`
+        for the protocol); default
+        :class:`LockedCycleLabeller(chain, forcing) <saf_core.simulation.labellers.LockedCycleLabeller>`
+        -- single-mode and phase-locked cycles, with the default tolerances
+        (pass ``LockedCycleLabeller(chain, forcing, amp_rtol=...)`` for others).
     executor : concurrent.futures.Executor, optional
         Where the blocks of initial conditions run; by default a thread pool of
         ``n_workers`` (default ``os.cpu_count()``) threads -- the compiled kernel
         releases the GIL.
+    n_workers : int, optional
     progress : bool
         tqdm progress bar over initial conditions.
 
@@ -407,40 +421,31 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
     --------
     >>> import saf_core as saf
     >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
-    >>> bf = saf.basin_fractions(ch, saf.SignForcing(0.01), n_ics=8, progress=False)
+    >>> bf = saf.basin_fractions(ch, saf.SignForcing(0.01), settings=saf.BasinSettings(n_ics=8),
+    ...                          progress=False)
     >>> bf.fractions[1], bf.counts[0]
     (1.0, 0)
     """
-    check_chain_forcing(ch, forcing, "ch")
+    check_chain_forcing(chain, forcing)
     progress = as_bool(progress, "progress")
-    shorthand = {k: v for k, v in dict(t_max=t_max, window=window, settle=settle,
-                                        settle_checks=settle_checks,
-                                        max_switches=max_switches).items() if v is not None}
     if settings is None:
-        settings = BasinSettings(**shorthand)
+        settings = BasinSettings()
     elif not isinstance(settings, BasinSettings):
         raise ValueError("`settings` must be a BasinSettings")
-    elif shorthand:
-        raise ValueError(f"`settings` is given: pass {sorted(shorthand)} inside it, not as keywords")
-    tolerances = {k: v for k, v in dict(amp_rtol=amp_rtol, freq_rtol=freq_rtol,
-                                         other_factor=other_factor).items() if v is not None}
     if labeller is None:
-        labeller = LockedCycleLabeller(ch, forcing, **tolerances)
-    elif tolerances:
-        raise ValueError(f"`labeller` is given: {sorted(tolerances)} belong to the default labeller")
+        labeller = LockedCycleLabeller(chain, forcing)
     elif not callable(getattr(labeller, "label_states", None)):
         raise ValueError("`labeller` must have a label_states(x, v, frequency) method")
     if ics is None:
-        ics = sample_initial_conditions(ch, forcing,
-                                        n=as_int(n_ics, "n_ics", minimum=1, maximum=MAX_ICS),
-                                        seed=seed, scheme=scheme)
+        ics = sample_initial_conditions(chain, forcing, n=settings.n_ics, seed=settings.seed,
+                                        scheme=settings.scheme)
     elif not isinstance(ics, InitialConditions):
         raise ValueError("`ics` must be an InitialConditions from sample_initial_conditions")
-    elif ics.x.shape[1] != ch.n:
-        raise ValueError(f"`ics` has {ics.x.shape[1]} coordinates, the chain {ch.n}")
+    elif ics.x.shape[1] != chain.n:
+        raise ValueError(f"`ics` has {ics.x.shape[1]} coordinates, the chain {chain.n}")
     X = np.hstack([ics.x, ics.v])
     N = X.shape[0]
-    radius = float(ics.radius if ics.radius > 0 else default_radius(ch, forcing))
+    radius = float(ics.radius if ics.radius > 0 else default_radius(chain, forcing))
     if n_workers is not None:
         n_workers = as_int(n_workers, "n_workers", minimum=1, maximum=1024)
     workers = n_workers or os.cpu_count() or 1
@@ -450,7 +455,7 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
 
     results = [None] * len(blocks)
     with executor_for(executor, ThreadPoolExecutor, workers) as pool:
-        futures = {pool.submit(_run_block, ch, forcing, X[b], settings, labeller, radius): i
+        futures = {pool.submit(_run_block, chain, forcing, X[b], settings, labeller, radius): i
                    for i, b in enumerate(blocks)}
         with tqdm(total=N, unit="IC", disable=not progress, desc="basins") as bar:
             for fut in as_completed(futures):
@@ -459,7 +464,7 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
                 bar.update(blocks[i].size)
     merged = {key: np.concatenate([res[key] for res in results]) for key in results[0]}
     labels = merged["labels"]
-    keys = sorted(set(range(-1, ch.n + 1)) | {int(k) for k in np.unique(labels)})
+    keys = sorted(set(range(-1, chain.n + 1)) | {int(k) for k in np.unique(labels)})
     counts = {k: int(np.sum(labels == k)) for k in keys}
     fractions = {k: counts[k] / N for k in keys}
     stderr = {k: math.sqrt(fractions[k] * (1 - fractions[k]) / N) for k in keys}
@@ -467,6 +472,6 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
                        amplitudes=merged["amplitudes"], frequency=merged["frequency"],
                        t_final=merged["t_final"], settled=merged["settled"],
                        n_switches=merged["n_switches"], initial=ics,
-                       A_star=axial_amplitudes(ch, forcing), decay_time=slowest_decay_time(ch),
+                       A_star=axial_amplitudes(chain, forcing), decay_time=slowest_decay_time(chain),
                        t_max=settings.t_max,
                        locked_cycles=tuple(getattr(labeller, "locked_states", ())))

@@ -20,11 +20,17 @@ from ..resonance.flow import ResonantSlowFlow
 from ..resonance.screen import near_resonances
 from .simulate import SimulationResult, as_state, modal_amplitudes
 
+#: Default tolerances of the labels (:class:`LimitCycleLabeller`, :func:`label_attractor`):
+#: a cycle's modal amplitude within ``AMP_RTOL`` of ``A_k*``, its dominant frequency within
+#: ``FREQ_RTOL`` of ``omega_k``, every other mode at most ``OTHER_FACTOR`` times its forced level.
+AMP_RTOL = 0.1
+FREQ_RTOL = 0.01
+OTHER_FACTOR = 3.0
 #: Harmonics of the tip force summed in the forced-response level of a passive mode.
 FORCED_HARMONICS = 25
 
 
-def forced_levels(ch: Chain, forcing, A_star: np.ndarray) -> np.ndarray:
+def forced_levels(chain: Chain, forcing, A_star: np.ndarray) -> np.ndarray:
     """``U[k, j]``: modal amplitude of passive mode ``j`` forced by the tip force of the
     mode-``k`` limit cycle (as measured by :func:`modal_amplitudes`).
 
@@ -34,22 +40,22 @@ def forced_levels(ch: Chain, forcing, A_star: np.ndarray) -> np.ndarray:
     ``j`` through its damped receptance; ``max(1, m omega_k/omega_j)`` converts the
     response into the measured amplitude ``sqrt(y^2 + (ydot/omega_j)^2)``.
     """
-    w = ch.omega
-    n = ch.n
+    w = chain.omega
+    n = chain.n
     m = np.arange(1, FORCED_HARMONICS + 1)
     if isinstance(forcing, SignForcing):
         F0 = np.full(n, forcing.eps)
         m = m[m % 2 == 1]
     else:
-        F0 = forcing.eps * ch.tip * w * np.nan_to_num(A_star)
+        F0 = forcing.eps * chain.tip * w * np.nan_to_num(A_star)
     U = np.zeros((n, n))
     for k in range(n):
         wf = m * w[k]
         for j in range(n):
             if j == k:
                 continue
-            rec = np.abs(w[j] ** 2 - wf**2 + 1j * ch.beta * w[j] ** 2 * wf)
-            U[k, j] = np.sum(4 * F0[k] * ch.tip[j] / (np.pi * m) / rec * np.maximum(1, wf / w[j]))
+            rec = np.abs(w[j] ** 2 - wf**2 + 1j * chain.beta * w[j] ** 2 * wf)
+            U[k, j] = np.sum(4 * F0[k] * chain.tip[j] / (np.pi * m) / rec * np.maximum(1, wf / w[j]))
     return U
 
 
@@ -114,9 +120,9 @@ class LimitCycleLabeller:
 
     chain: Chain
     forcing: object
-    amp_rtol: float = 0.1
-    freq_rtol: float = 0.01
-    other_factor: float = 3.0
+    amp_rtol: float = AMP_RTOL
+    freq_rtol: float = FREQ_RTOL
+    other_factor: float = OTHER_FACTOR
 
     def __post_init__(self):
         check_chain_forcing(self.chain, self.forcing)
@@ -125,6 +131,17 @@ class LimitCycleLabeller:
         A_star = axial_amplitudes(self.chain, self.forcing)
         object.__setattr__(self, "_A_star", A_star)
         object.__setattr__(self, "_levels", forced_levels(self.chain, self.forcing, A_star))
+
+    @property
+    def cycle_amplitudes(self) -> np.ndarray:
+        """``A_k*`` per mode (:func:`~saf_core.axial_amplitudes`; NaN: no cycle)."""
+        return self._A_star
+
+    @property
+    def levels(self) -> np.ndarray:
+        """``U[k, j]``: forced level of mode ``j`` on the cycle of mode ``k``
+        (:func:`forced_levels`)."""
+        return self._levels
 
     def label_states(self, x, v, frequency=None) -> np.ndarray:
         """Labels of the states ``(x[i], v[i])`` with dominant frequencies ``frequency[i]``
@@ -195,6 +212,8 @@ class LockedCycleLabeller(LimitCycleLabeller):
         object.__setattr__(self, "locked_states", tuple(locked))
 
     def label_states(self, x, v, frequency=None) -> np.ndarray:
+        """Labels of the states ``(x[i], v[i])``: those of :meth:`LimitCycleLabeller.label_states`,
+        then a state left at 0 gets the dominant mode of a stable locked state it lies on."""
         labels = np.asarray(super().label_states(x, v, frequency)).copy()
         if not self.locked_states or not np.any(labels == 0):
             return labels
@@ -214,13 +233,15 @@ class LockedCycleLabeller(LimitCycleLabeller):
             labels[ok] = state.dominant
         return labels
 
-def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
-                    freq_rtol: float = 0.01, other_factor: float = 3.0):
+
+def label_attractor(chain: Chain, forcing, x, v=None, frequency=None, *,
+                    amp_rtol: float = AMP_RTOL, freq_rtol: float = FREQ_RTOL,
+                    other_factor: float = OTHER_FACTOR):
     """Label end states by the single-mode limit cycle they sit on (:class:`LimitCycleLabeller`).
 
     Parameters
     ----------
-    ch, forcing
+    chain, forcing
     x : SimulationResult or array_like (n,) or (k, n)
         A finished trajectory (see :meth:`LimitCycleLabeller.label_run`), or displacements.
     v : array_like, optional
@@ -243,13 +264,10 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
     >>> int(saf.label_attractor(ch, saf.SignForcing(0.01), res))
     1
     """
-    labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
+    labeller = LimitCycleLabeller(chain, forcing, amp_rtol, freq_rtol, other_factor)
     if isinstance(x, SimulationResult):
         return labeller.label_run(x)
     if v is None:
         raise ValueError("`v` is required when `x` is an array")
     labels = labeller.label_states(x, v, frequency)
     return int(labels[0]) if np.ndim(x) == 1 else labels
-
-
-# -- basin study ----------------------------------------------------------------------

@@ -118,6 +118,8 @@ class SimulationResult:
 
 
 def as_state(value, n: int, name: str, batch: bool = False) -> np.ndarray:
+    """``value`` as a float state of ``n`` coordinates (``(k, n)`` with ``batch``), or a ValueError
+    naming ``name``."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -165,13 +167,13 @@ def default_max_switches(sys: SwitchedSystem, duration: float) -> int:
     return int(ZENO_FACTOR * (duration * fastest / np.pi + 1) + 10_000)
 
 
-def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
+def simulate(chain: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
              divergence_bound=None, record_switches=True) -> SimulationResult:
     """Integrate eq. (1) with a discontinuous tip force exactly (closed-form segments).
 
     Parameters
     ----------
-    ch : Chain
+    chain : Chain
     forcing : SignForcing or HeavisideForcing
     x0, v0 : array_like (n,)
         Initial displacements and velocities.
@@ -230,9 +232,9 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     >>> [round(float(t), 6) for t in res.t_switch]
     [2.344426, 5.487001, 8.629576]
     """
-    check_chain_forcing(ch, forcing, "ch")
-    sys = switched_system(ch, forcing)
-    n = ch.n
+    check_chain_forcing(chain, forcing)
+    sys = switched_system(chain, forcing)
+    n = chain.n
     x0 = as_state(x0, n, "x0")
     v0 = as_state(v0, n, "v0")
     t0, t1 = _as_t_span(t_span)
@@ -250,7 +252,7 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
     record_switches = as_bool(record_switches, "record_switches")
     X = np.concatenate([x0, v0])
     bound = (as_positive_scalar(divergence_bound, "divergence_bound") if divergence_bound is not None
-             else divergence_bounds(sys, X[None], forcing_scale(ch, forcing))[0])
+             else divergence_bounds(sys, X[None], forcing_scale(chain, forcing))[0])
     r, surf = _kernel.choose_region(X, sys.A, sys.b, sys.gvec, sys.gconst)
     rec_t = np.empty(_RECORD_CHUNK)
     rec_X = np.empty((_RECORD_CHUNK, 2 * n))
@@ -316,7 +318,7 @@ def simulate(ch: Chain, forcing, x0, v0, t_span, t_eval=None, max_switches=None,
                             v_final=X[n:].copy(), _segments=segments, _system=sys)
 
 
-def modal_amplitudes(res, ch: Chain) -> np.ndarray:
+def modal_amplitudes(res, chain: Chain) -> np.ndarray:
     """Modal amplitudes ``A_i(t) = sqrt(y_i^2 + (ydot_i/omega_i)^2)`` of a trajectory.
 
     ``y = Phi^T M x`` are the modal coordinates of eq. (2); for a single free mode this
@@ -331,7 +333,7 @@ def modal_amplitudes(res, ch: Chain) -> np.ndarray:
     >>> saf.modal_amplitudes((x, v), ch).round(12).tolist()
     [0.3, 0.0]
     """
-    check_chain(ch, "ch")
+    check_chain(chain)
     if isinstance(res, SimulationResult):
         x, v = res.x, res.v
     else:
@@ -340,9 +342,9 @@ def modal_amplitudes(res, ch: Chain) -> np.ndarray:
                                     f"got {type(res).__name__}")
         x, v = (as_finite_array(a, "res") for a in res)
     x, v = np.asarray(x, float), np.asarray(v, float)
-    if x.shape != v.shape or x.ndim == 0 or x.shape[0] != ch.n:
-        raise ValueError(f"`res` must hold x and v of shape ({ch.n}, ...) for this chain, "
+    if x.shape != v.shape or x.ndim == 0 or x.shape[0] != chain.n:
+        raise ValueError(f"`res` must hold x and v of shape ({chain.n}, ...) for this chain, "
                          f"got {x.shape} and {v.shape}")
-    y, yd = ch.to_modal(x, v)
-    w = ch.omega.reshape((-1,) + (1,) * (np.ndim(y) - 1))
+    y, yd = chain.to_modal(x, v)
+    w = chain.omega.reshape((-1,) + (1,) * (np.ndim(y) - 1))
     return np.sqrt(y**2 + (yd / w) ** 2)

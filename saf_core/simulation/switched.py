@@ -153,16 +153,16 @@ def _numeric_region(A: np.ndarray, what: str):
     return mu.astype(complex), V.astype(complex)
 
 
-def build_switched_system(ch: Chain, forcing) -> SwitchedSystem:
+def build_switched_system(chain: Chain, forcing) -> SwitchedSystem:
     """Region matrices, eigen-decompositions and switching data for ``(ch, forcing)``."""
-    check_chain_forcing(ch, forcing, "ch")
-    n = ch.n
-    minv = 1.0 / ch.masses
+    check_chain_forcing(chain, forcing)
+    n = chain.n
+    minv = 1.0 / chain.masses
     A0 = np.zeros((2 * n, 2 * n))
     A0[:n, n:] = np.eye(n)
-    A0[n:, :n] = -minv[:, None] * ch.K
-    A0[n:, n:] = -minv[:, None] * ch.C
-    mu_m, V_m = _modal_region(ch)
+    A0[n:, :n] = -minv[:, None] * chain.K
+    A0[n:, n:] = -minv[:, None] * chain.C
+    mu_m, V_m = _modal_region(chain)
     gvec = np.zeros(2 * n)
     if isinstance(forcing, SignForcing):
         A = np.stack([A0, A0])
@@ -204,7 +204,7 @@ _systems: OrderedDict = OrderedDict()
 _systems_lock = threading.Lock()
 
 
-def switched_system(ch: Chain, forcing) -> SwitchedSystem:
+def switched_system(chain: Chain, forcing) -> SwitchedSystem:
     """:func:`build_switched_system`, reused per ``(chain, forcing)``.
 
     Building costs ~0.2 ms (eigen-decompositions, transfer matrices), as much as a
@@ -213,16 +213,16 @@ def switched_system(ch: Chain, forcing) -> SwitchedSystem:
     type and fields): two equal chains share one system, and no object identity can
     be recycled into a wrong hit.  The returned system is shared: treat it as read-only.
     """
-    if not isinstance(ch, Chain) or not isinstance(forcing, (SignForcing, HeavisideForcing)):
-        return build_switched_system(ch, forcing)      # raises the argument error
-    key = (ch.masses.tobytes(), ch.stiffnesses.tobytes(), ch.beta, type(forcing).__name__,
+    if not isinstance(chain, Chain) or not isinstance(forcing, (SignForcing, HeavisideForcing)):
+        return build_switched_system(chain, forcing)      # raises the argument error
+    key = (chain.masses.tobytes(), chain.stiffnesses.tobytes(), chain.beta, type(forcing).__name__,
            tuple(sorted(vars(forcing).items())))
     with _systems_lock:
         found = _systems.get(key)
         if found is not None:
             _systems.move_to_end(key)
             return found
-    built = build_switched_system(ch, forcing)
+    built = build_switched_system(chain, forcing)
     with _systems_lock:
         _systems[key] = built
         while len(_systems) > SYSTEM_CACHE_SIZE:

@@ -64,15 +64,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..simulation.basins import InitialConditions, basin_fractions, slowest_decay_time
-from ..simulation.labellers import LimitCycleLabeller, labels_from
+from ..simulation.basins import BasinSettings, InitialConditions, slowest_decay_time
+from .._util.validation import as_count
+from ..simulation.labellers import AMP_RTOL, FREQ_RTOL, OTHER_FACTOR, LimitCycleLabeller, labels_from
 from ..model.chain import AveragingValidityWarning, Chain
 from ..design.search import DEFAULT_SCREEN, SCREEN_MODES
 from ..averaging.axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from ..model.forcing import HeavisideForcing, SignForcing
 from ..resonance.screen import locking_screen
 from .cluster import is_dask_client, worker_count
-from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
+from .sweeps import (RUN_OPTIONS, ChainFromQ, ChainFromQTilde, basin_row, check_study_options,
+                     read_store, study_basins, sweep)
 
 #: A frequency ratio within this relative distance of a harmonic (see
 #: :func:`resonance_margin`) counts as near resonance.  The designs keep 5-20 % where they
@@ -95,16 +97,14 @@ DRIFT = 0.1
 #: Relative spread of the probe initial conditions around a limit cycle (tiny-basin test).
 PROBE_SPREAD = 0.05
 REASONS = ("tiny basin", "near resonance", "slow transient", "amplitude off", "unexplained")
-#: Defaults of :func:`saf_core.simulation.basins.basin_fractions` that the classification needs.
-_SETTLE_DEFAULTS = {"window": 1.0, "settle_checks": 3, "t_max": 40.0}
 
 
-def resonance_margin(ch: Chain, forcing) -> float:
+def resonance_margin(chain: Chain, forcing) -> float:
     """Smallest relative distance ``|r/k - 1|`` of any ``r = omega_j/omega_i`` (``j > i``)
     from an integer ``k`` that the forcing has harmonics at: odd integers for sign
     forcing (a square wave), every integer for Heaviside forcing (its offset ``x0``
     makes the force asymmetric)."""
-    w = ch.omega
+    w = chain.omega
     if w.size < 2:
         return math.inf
     r = (w[None, :] / w[:, None])[np.triu_indices(w.size, 1)]
@@ -138,11 +138,11 @@ def _off_prediction(ch: Chain, forcing, bf, amp_rtol: float, freq_rtol: float,
     most ``other_factor`` times its forced response), with ``|A_k/A_k* - 1| >
     amp_rtol``: the mask and each run's ratio ``A_k/A_k*`` (NaN outside the mask)."""
     labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
-    k = labels_from(bf.amplitudes, bf.frequency, labeller._A_star, labeller._levels,
+    k = labels_from(bf.amplitudes, bf.frequency, labeller.cycle_amplitudes, labeller.levels,
                      ch.omega, math.inf, freq_rtol, other_factor)
     ratio = np.full(k.size, np.nan)
     on = k > 0
-    ratio[on] = bf.amplitudes[on, k[on] - 1] / labeller._A_star[k[on] - 1]
+    ratio[on] = bf.amplitudes[on, k[on] - 1] / labeller.cycle_amplitudes[k[on] - 1]
     with np.errstate(invalid="ignore"):
         off = (bf.labels == 0) & on & (np.abs(ratio - 1) > amp_rtol)
     return off, np.where(off, ratio, np.nan)
@@ -161,8 +161,8 @@ def _continued(ch: Chain, forcing, bf, idx, options: dict, t_max: float):
     idx = np.asarray(idx, dtype=int)
     if idx.size == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)
-    longer = basin_fractions(ch, forcing, ics=_subset(bf.initial, idx),
-                             **{**options, "settle": False, "t_max": (1 + CONTINUE) * t_max})
+    longer = study_basins(ch, forcing, options, _subset(bf.initial, idx), settle=False,
+                          t_max=(1 + CONTINUE) * t_max)
     before = bf.amplitudes[idx]
     drift = np.max(np.abs(longer.amplitudes - before), axis=1) / np.max(before, axis=1)
     return drift, longer.labels
@@ -180,7 +180,7 @@ def _label0_reasons(ch, forcing, bf, off, options, settings, limit, near) -> set
     """Reasons for the runs of ``bf`` labelled 0 or -1 (``off`` from :func:`_off_prediction`),
     from at most ``limit`` continued runs of each kind."""
     reasons = set()
-    t_max = settings["t_max"]
+    t_max = settings.t_max
     off_idx = np.flatnonzero(off)[:limit]
     rest_idx = np.flatnonzero((bf.labels == 0) & ~off)[:limit]
     moving = _still_moving(ch, forcing, bf, np.concatenate([off_idx, rest_idx]), options, t_max)
@@ -198,8 +198,9 @@ def _label0_reasons(ch, forcing, bf, off, options, settings, limit, near) -> set
 class MapCellStudy:
     """Basin study of one map cell plus its classification against the prediction.
 
-    ``options`` go to :func:`saf_core.simulation.basins.basin_fractions` (single-threaded inside
-    a sweep); ``probe_ics`` initial conditions near each predicted-stable but
+    ``options`` (keys of :data:`saf_core.studies.sweeps.STUDY_OPTIONS`) set the run
+    settings and the labels' tolerances of :func:`saf_core.basin_fractions` (single-threaded
+    inside a sweep); ``probe_ics`` initial conditions near each predicted-stable but
     unreached limit cycle decide between "tiny basin" and a cycle that does not
     attract in simulation.
 
@@ -218,13 +219,25 @@ class MapCellStudy:
     probe_ics: int = 8
     options: dict = field(default_factory=dict)
 
-    def settings(self) -> dict:
-        return {**_SETTLE_DEFAULTS, **self.options}
+    def __post_init__(self):
+        check_study_options(self.options)
+
+    def basin_settings(self) -> BasinSettings:
+        """The :class:`~saf_core.BasinSettings` of the cell's basin study."""
+        return BasinSettings(n_ics=self.n_ics, seed=self.seed,
+                             **{k: self.options[k] for k in RUN_OPTIONS if k in self.options})
+
+    def tolerances(self) -> dict:
+        """``amp_rtol``, ``freq_rtol``, ``other_factor`` of the cell's labels."""
+        labeller = {"amp_rtol": AMP_RTOL, "freq_rtol": FREQ_RTOL, "other_factor": OTHER_FACTOR}
+        return {k: self.options.get(k, v) for k, v in labeller.items()}
 
     def __call__(self, ch: Chain, forcing) -> dict:
-        options = {"n_workers": 1, "progress": False, **self.options}
+        """The cell's store row: its basin study and the classification against the
+        prediction."""
+        options = self.options
         start = time.perf_counter()
-        bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
+        bf = study_basins(ch, forcing, options, n_ics=self.n_ics, seed=self.seed)
         with warnings.catch_warnings():
             # "code" is the paper's independent-phase prediction by design; a cell near a
             # resonance is reported by the classification below ("near resonance"), so the
@@ -239,19 +252,17 @@ class MapCellStudy:
             warnings.simplefilter("ignore", RuntimeWarning)
             clear = locking_screen(ch, forcing).clear
         near = margin < NEAR_RESONANCE or not clear
-        settings = self.settings()
+        settings = self.basin_settings()
         tau = slowest_decay_time(ch)
         unsettled = float(np.mean((bf.labels == 0) & ~bf.settled))
         growth = axial_eigenvalues(ch, forcing)
         reasons = set()
         probe_hits, efolds = {}, {}
-        amp_rtol = settings.get("amp_rtol", 0.1)
-        freq_rtol = settings.get("freq_rtol", 0.01)
-        other_factor = settings.get("other_factor", 3.0)
+        amp_rtol, freq_rtol, other_factor = self.tolerances().values()
         ratios = []
         for k in sorted(missing):
             ics = _probe_ics(ch, forcing, k, self.probe_ics, self.seed + k)
-            probe = basin_fractions(ch, forcing, ics=ics, **options)
+            probe = study_basins(ch, forcing, options, ics)
             probe_hits[k] = probe.fractions[k]
             if probe.fractions[k] >= 0.5:
                 reasons.add("tiny basin")
@@ -268,11 +279,10 @@ class MapCellStudy:
             # Run the initial conditions labelled k without the settle rule to the time
             # limit: if they leave, the label had settled on a transient.
             idx = np.flatnonzero(bf.labels == k)[:self.probe_ics]
-            long = basin_fractions(ch, forcing, ics=_subset(bf.initial, idx),
-                                   **{**options, "settle": False})
+            long = study_basins(ch, forcing, options, _subset(bf.initial, idx), settle=False)
             probe_hits[k] = long.fractions[k]
             rate = float(np.nanmax(growth[k - 1])) if np.any(np.isfinite(growth[k - 1])) else 0.0
-            efolds[k] = rate * settings["t_max"] * tau
+            efolds[k] = rate * settings.t_max * tau
             if long.fractions[k] < 0.5 or efolds[k] < SLOW_EFOLDS:
                 reasons.add("slow transient")
             elif near:
@@ -312,9 +322,11 @@ class QuietDesigns:
     build: object
 
     def names(self, k):
+        """Column names of a point's coordinates (those of the wrapped builder)."""
         return self.build.names(k)
 
     def check_point(self, point):
+        """Refuse a point the wrapped builder refuses."""
         self.build.check_point(point)
 
     def __call__(self, point):
@@ -362,9 +374,7 @@ class MapSettings:
         if self.plane not in PLANES:
             raise ValueError(f"`plane` must be one of {tuple(PLANES)}, got {self.plane!r}")
         for name in ("n_cells", "n_ics", "probe_ics"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValueError(f"`{name}` must be a positive integer, got {value!r}")
+            as_count(getattr(self, name), name)
         if self.screen not in SCREEN_MODES:
             raise ValueError(f"`screen` must be one of {SCREEN_MODES}, got {self.screen!r}")
         if "screen" in self.design:
@@ -383,19 +393,23 @@ class MapSettings:
 
     @property
     def axes(self):
+        """The grid values of the two axes: cell centres of the plane's range."""
         lo, hi = PLANES[self.plane]["range"]
         grid = cell_centres(lo, hi, self.n_cells)
         return grid, grid
 
     @property
     def names(self):
+        """Column names of the two axes in the store (``q1, q2`` or ``qt2, qt4``)."""
         return PLANES[self.plane]["names"]
 
     def points(self):
+        """Every cell centre ``(x, y)`` of the grid, row by row."""
         x, y = self.axes
         return [(float(a), float(b)) for b in y for a in x]
 
     def builder(self):
+        """The chain builder of the plane's points, wrapped in :class:`QuietDesigns`."""
         if self.plane == "sign":
             build = ChainFromQ(beta=self.beta, eps=self.eps,
                                design={**self.design, "screen": self.screen})
@@ -405,15 +419,18 @@ class MapSettings:
         return QuietDesigns(build)
 
     def study(self) -> MapCellStudy:
+        """The per-cell study: :class:`MapCellStudy` with these settings."""
         return MapCellStudy(n_ics=self.n_ics, seed=self.seed, probe_ics=self.probe_ics,
                             options=dict(self.options))
 
     def forcing(self):
+        """The plane's forcing: sign forcing ``eps``, or Heaviside forcing ``(eps, x0)``."""
         if self.plane == "sign":
             return SignForcing(self.eps)
         return HeavisideForcing(self.eps, self.x0)
 
     def to_dict(self) -> dict:
+        """The settings as a plain dict (what the store's JSON records)."""
         return dataclasses.asdict(self)
 
 

@@ -25,7 +25,8 @@ from functools import partial
 
 import numpy as np
 
-from ..simulation.basins import basin_fractions
+from ..simulation.basins import BasinSettings, basin_fractions
+from ..simulation.labellers import LockedCycleLabeller
 from ..design.targets import design_for_q, design_for_q_tilde
 from ..resonance.screen import stability_code
 from ..model.forcing import HeavisideForcing, SignForcing
@@ -87,6 +88,7 @@ class ChainFromQ:
         object.__setattr__(self, "design", _design_options(self.design, design_for_q))
 
     def names(self, k):
+        """Column names of a point of ``k`` coordinates: ``q1..qk``."""
         return tuple(f"q{i + 1}" for i in range(k))
 
     def check_point(self, point):
@@ -127,6 +129,8 @@ class ChainFromQTilde:
         object.__setattr__(self, "design", _design_options(self.design, design_for_q_tilde))
 
     def names(self, k):
+        """Column names of a point: ``qt<m>`` for each prescribed mode ``m`` (the names the stores
+        keep)."""
         return tuple(f"qt{m}" for m in self.modes)
 
     def check_point(self, point):
@@ -145,12 +149,57 @@ class ChainFromQTilde:
 
 
 # -- studies ----------------------------------------------------------------------------
+#: Keys of a basin study's ``options`` that set its :class:`~saf_core.BasinSettings` (the
+#: sample size and seed are the study's own fields).
+RUN_OPTIONS = tuple(f.name for f in dataclasses.fields(BasinSettings)
+                    if f.name not in ("n_ics", "seed"))
+#: Keys of a basin study's ``options`` that set the tolerances of its labeller
+#: (:class:`~saf_core.LockedCycleLabeller`).
+LABELLER_OPTIONS = ("amp_rtol", "freq_rtol", "other_factor")
+#: Every key a basin study's ``options`` may hold: run settings, labeller tolerances, and
+#: the threads and progress bar of one point (1 and off by default: a sweep spreads the
+#: points, not the initial conditions).
+STUDY_OPTIONS = RUN_OPTIONS + LABELLER_OPTIONS + ("n_workers", "progress")
+
+
+def check_study_options(options) -> dict:
+    """``options`` of a basin study: a dict whose keys are in :data:`STUDY_OPTIONS`."""
+    if not isinstance(options, Mapping):
+        raise ArgumentTypeError(f"`options` must be a dict of basin study options, "
+                                f"got {options!r}")
+    unknown = sorted(set(options) - set(STUDY_OPTIONS))
+    if unknown:
+        raise ValueError(f"`options` has unknown basin study options {unknown}; "
+                         f"accepted: {list(STUDY_OPTIONS)}")
+    return dict(options)
+
+
+def study_basins(chain, forcing, options, ics=None, *, n_ics: int = 1, seed: int = 0,
+                 **changes):
+    """:func:`~saf_core.basin_fractions` of one point of a basin study.
+
+    ``options`` (see :data:`STUDY_OPTIONS`), updated by ``changes``, give the
+    :class:`~saf_core.BasinSettings` (with ``n_ics`` and ``seed`` when ``ics`` is None)
+    and the tolerances of the :class:`~saf_core.LockedCycleLabeller`; the point runs on
+    ``options["n_workers"]`` threads (default 1) without a progress bar by default.
+    """
+    options = {**check_study_options(options), **changes}
+    sample = {"n_ics": n_ics, "seed": seed} if ics is None else {}
+    settings = BasinSettings(**sample, **{k: options[k] for k in RUN_OPTIONS if k in options})
+    labeller = LockedCycleLabeller(chain, forcing,
+                                   **{k: options[k] for k in LABELLER_OPTIONS if k in options})
+    return basin_fractions(chain, forcing, ics, settings=settings, labeller=labeller,
+                           n_workers=options.get("n_workers", 1),
+                           progress=options.get("progress", False))
+
+
 @dataclass(frozen=True)
 class BasinStudy:
     """Per-point basin study: stability code, fractions and standard errors per label.
 
-    Keyword arguments of :func:`saf_core.simulation.basins.basin_fractions` go in ``options``;
-    inside a sweep each point runs single-threaded (the sweep spreads the points).
+    ``options`` (keys of :data:`STUDY_OPTIONS`) set the run settings and the labeller's
+    tolerances; inside a sweep each point runs single-threaded (the sweep spreads the
+    points).
     """
 
     n_ics: int = 200
@@ -163,24 +212,17 @@ class BasinStudy:
     def __post_init__(self):
         object.__setattr__(self, "n_ics", as_int(self.n_ics, "n_ics", minimum=1))
         object.__setattr__(self, "seed", as_seed(self.seed))
-        if not isinstance(self.options, Mapping):
-            raise ArgumentTypeError(f"`options` must be a dict of basin_fractions options, "
-                                    f"got {self.options!r}")
-        accepted = set(inspect.signature(basin_fractions).parameters) - {
-            "ch", "forcing", "n_ics", "seed", "executor"}
-        unknown = sorted(set(self.options) - accepted)
-        if unknown:
-            raise ValueError(f"`options` has unknown basin_fractions options {unknown}")
+        check_study_options(self.options)
 
     def __call__(self, ch, forcing) -> dict:
-        options = {"n_workers": 1, "progress": False, **self.options}
-        bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
+        """The point's store row (:func:`basin_row`) from a basin study of ``ch``."""
+        bf = study_basins(ch, forcing, self.options, n_ics=self.n_ics, seed=self.seed)
         return basin_row(ch, forcing, bf)
 
 
-def basin_row(ch, forcing, bf) -> dict:
+def basin_row(chain, forcing, bf) -> dict:
     """Store columns of one basin study: code, n_ics, modes reached, ``f_*``/``se_*`` per label."""
-    row = {"code": stability_code(ch, forcing), "n_ics": bf.n_ics,
+    row = {"code": stability_code(chain, forcing), "n_ics": bf.n_ics,
            "modes_reached": ",".join(str(k) for k in bf.modes_reached)}
     for label in sorted(bf.counts):
         name = {-1: "diverged", 0: "other"}.get(label, f"mode{label}")
@@ -238,6 +280,7 @@ def describe(obj) -> dict:
 
 
 def saf_version() -> str:
+    """The installed saf_core version (``unknown`` when it is not installed)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:

@@ -1,6 +1,6 @@
 """Hostile-user probes of saf_core: bad inputs on the API and CLI, injected faults on stores.
 
-Run ``python tools/probe_inputs.py`` (from the repository root; add ``--quick`` for the
+Run ``python tests/probe_inputs.py`` (from the repository root; add ``--quick`` for the
 subset the tests use).  It prints, and returns as a dict from :func:`main`:
 
 * inputs: probes tried / clear error (ValueError or TypeError naming the argument in
@@ -62,10 +62,10 @@ def entry_points():
         "SlowFlow.jacobian": (sf.jacobian, dict(A=[0.5, 0.1], tol=1e-10)),
         "SlowFlow.integrate": (sf.integrate, dict(A0=[0.5, 0.1], t_span=(0.0, 5.0),
                                                   t_eval=None, rtol=1e-6, atol=None)),
-        "simulate": (saf.simulate, dict(ch=ch, forcing=sign, x0=[0.1, 0.0], v0=[0.0, 0.0],
+        "simulate": (saf.simulate, dict(chain=ch, forcing=sign, x0=[0.1, 0.0], v0=[0.0, 0.0],
                                         t_span=(0.0, 10.0), t_eval=None, max_switches=None,
                                         divergence_bound=None, record_switches=True)),
-        "modal_amplitudes": (saf.modal_amplitudes, dict(res=(np.zeros(2), np.zeros(2)), ch=ch)),
+        "modal_amplitudes": (saf.modal_amplitudes, dict(res=(np.zeros(2), np.zeros(2)), chain=ch)),
         "axial_points": (saf.axial_points, dict(chain=ch, forcing=heav)),
         "stability_code": (saf.stability_code, dict(chain=ch, forcing=sign)),
         "mixed_points": (saf.mixed_points, dict(chain=ch, forcing=sign, modes=(1, 2))),
@@ -79,11 +79,15 @@ def entry_points():
         "stability_map_q_tilde": (saf.stability_map_q_tilde,
                                   dict(q_tilde2=[1.5], q_tilde4=[1.2], q_tilde_other=0.5)),
         "sample_initial_conditions": (saf.sample_initial_conditions,
-                                      dict(ch=ch, forcing=sign, n=4, seed=0, scheme="paper",
+                                      dict(chain=ch, forcing=sign, n=4, seed=0, scheme="paper",
                                            radius=None)),
+        "BasinSettings": (saf.BasinSettings, dict(n_ics=2, seed=0, scheme="paper", t_max=4.0,
+                                                  window=1.0, settle=True, settle_checks=3,
+                                                  max_switches=None)),
         "basin_fractions": (saf.basin_fractions,
-                            dict(ch=ch, forcing=sign, n_ics=2, seed=0, t_max=4.0,
-                                 settle=True, n_workers=1, progress=False)),
+                            dict(chain=ch, forcing=sign, ics=None,
+                                 settings=saf.BasinSettings(n_ics=2, seed=0, t_max=4.0),
+                                 labeller=None, n_workers=1, progress=False)),
         "design_for_q": (saf.design_for_q, dict(q=[0.7], beta=0.02, n_starts=2, seed=0)),
         "ChainFromQ": (ChainFromQ, dict(beta=0.02, eps=0.02)),
         "ChainFromQTilde": (ChainFromQTilde, dict(n=4, modes=(2, 4), eps=0.05, beta=0.02, x0=0.03)),
