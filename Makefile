@@ -9,7 +9,7 @@ FIDELITY ?= paper
 # npm's own record of an install from package-lock.json (the book's vendored JavaScript)
 NODE_STAMP := node_modules/.package-lock.json
 
-.PHONY: install test bench bench-book book lab clean system-deps maps
+.PHONY: install test check bench bench-book book lab clean system-deps maps
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,13 @@ system-deps:
 # JavaScript that the build vendors.
 test: system-deps $(STAMP) $(NODE_STAMP)
 	$(PY) -m pytest -q
+
+# The edit-run loop: every test and doctest except those that build the book or drive a
+# browser over it (build, browser, offline, lab); `make test` above is the whole suite, and
+# what CI runs.
+BOOK_TESTS := test_book_build test_book_browser test_book_offline test_book_lab
+check: $(STAMP)
+	$(PY) -m pytest -q $(foreach t,$(BOOK_TESTS),--ignore=tests/$(t).py)
 
 # Execute every notebook with papermill (FIDELITY=paper|ci) into _build/staging and
 # build _build/html with jupyter-book -W -n --keep-going. Open _build/html/index.html.

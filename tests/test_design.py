@@ -4,7 +4,11 @@ and bound checks -- and compared with the targets."""
 from __future__ import annotations
 
 import functools
+import json
 import math
+import os
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -233,10 +237,20 @@ def test_scale_options_keep_the_shape_and_the_targets(q):
                                base.stiffnesses / base.stiffnesses[0], rtol=1e-6)
 
 
-def test_design_is_deterministic():
-    a = saf.design_for_q([1.14, 1.19], beta=BETA)
-    np.testing.assert_array_equal(a.masses, q_design((1.14, 1.19)).masses)
-    np.testing.assert_array_equal(a.stiffnesses, q_design((1.14, 1.19)).stiffnesses)
+def test_design_is_deterministic_and_the_caches_serve_what_a_fresh_process_computes():
+    # A second process with the disk cache off computes the design from scratch; the chain
+    # this process gets (from its memo or disk cache) must be bitwise the same, and its
+    # q, re-derived here by an independent eigen-solve, must hit the targets.
+    q = [1.14, 1.19]
+    a = saf.design_for_q(q, beta=BETA)
+    np.testing.assert_allclose(q_of(a), q, rtol=RTOL)
+    script = ("import json, saf_core as saf; ch = saf.design_for_q(%r, beta=%r); "
+              "print(json.dumps([ch.masses.tolist(), ch.stiffnesses.tolist()]))" % (q, BETA))
+    env = {**os.environ, "SAF_CACHE_DIR": "off"}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                         text=True, check=True, timeout=600).stdout
+    masses, stiffnesses = json.loads(out.splitlines()[-1])
+    assert a.masses.tolist() == masses and a.stiffnesses.tolist() == stiffnesses
 
 
 def test_free_entries_respect_free_max():
