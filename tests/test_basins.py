@@ -254,7 +254,8 @@ def test_heaviside_sdof_grows_or_decays_with_the_sign_of_x0():
     up = saf.basin_fractions(ch, saf.HeavisideForcing(eps, 0.03), settings=saf.BasinSettings(n_ics=20),
                              progress=False)
     assert up.fractions[1] == 1.0
-    down = saf.basin_fractions(ch, saf.HeavisideForcing(eps, -0.03), up.initial, progress=False)
+    down = saf.basin_fractions(ch, saf.HeavisideForcing(eps, -0.03), ics=up.initial,
+                               progress=False)
     assert down.counts[0] == 20 and np.all(down.amplitudes < 1e-8)
 
 

@@ -122,7 +122,7 @@ def test_missing_mode_whose_probes_settle_off_amplitude_is_amplitude_off():
     heav = saf.HeavisideForcing(0.05, 0.03)
     ch = saf.design_for_q_tilde([None, 1.9375, None, 1.3125], eps=0.05, beta=0.02)
     opts = {"n_workers": 1, "progress": False}
-    probe = saf.basin_fractions(ch, heav, _probe_ics(ch, heav, 2, 4, seed=2), **opts)
+    probe = saf.basin_fractions(ch, heav, ics=_probe_ics(ch, heav, 2, 4, seed=2), **opts)
     assert probe.fractions[2] < 0.5          # not a tiny basin
     off, ratio = _off_prediction(ch, heav, probe, amp_rtol=0.1, freq_rtol=0.01,
                                  other_factor=3.0)

@@ -49,7 +49,7 @@ def main(argv=None):
         for rule, opts in {"old": {}, "new": {"window": 0.5, "settle_checks": 2},
                            "long": {"settle": False}}.items():
             t0 = time.perf_counter()
-            bf = saf.basin_fractions(ch, forcing, ics, settings=saf.BasinSettings(**opts),
+            bf = saf.basin_fractions(ch, forcing, saf.BasinSettings(**opts), ics=ics,
                                      n_workers=1, progress=False)
             out[rule] = (bf.labels, time.perf_counter() - t0)
         old, new, long = (out[r][0] for r in ("old", "new", "long"))

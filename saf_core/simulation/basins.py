@@ -375,8 +375,8 @@ class BasinResult:
         return pd.DataFrame(cols)
 
 
-def basin_fractions(chain: Chain, forcing, ics: InitialConditions | None = None, *,
-                    settings: BasinSettings | None = None, labeller=None,
+def basin_fractions(chain: Chain, forcing, settings: BasinSettings | None = None, *,
+                    ics: InitialConditions | None = None, labeller=None,
                     executor: Executor | None = None, n_workers: int | None = None,
                     progress: bool = True) -> BasinResult:
     """Fractions of initial conditions reaching each single-mode limit cycle.
@@ -394,11 +394,11 @@ def basin_fractions(chain: Chain, forcing, ics: InitialConditions | None = None,
     Parameters
     ----------
     chain, forcing
+    settings : BasinSettings, optional
+        Sample size and run settings; default ``BasinSettings()``.
     ics : InitialConditions, optional
         The initial conditions; default ``sample_initial_conditions(chain, forcing,
         settings.n_ics, settings.seed, settings.scheme)``.
-    settings : BasinSettings, optional
-        Sample size and run settings; default ``BasinSettings()``.
     labeller : optional
         An object with ``label_states`` (see :class:`~saf_core.simulation.labellers.LimitCycleLabeller`
         for the protocol); default
@@ -421,7 +421,7 @@ def basin_fractions(chain: Chain, forcing, ics: InitialConditions | None = None,
     --------
     >>> import saf_core as saf
     >>> ch = saf.Chain(masses=[1.0], stiffnesses=[1.0], beta=0.05)
-    >>> bf = saf.basin_fractions(ch, saf.SignForcing(0.01), settings=saf.BasinSettings(n_ics=8),
+    >>> bf = saf.basin_fractions(ch, saf.SignForcing(0.01), saf.BasinSettings(n_ics=8),
     ...                          progress=False)
     >>> bf.fractions[1], bf.counts[0]
     (1.0, 0)

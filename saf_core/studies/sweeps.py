@@ -188,7 +188,7 @@ def study_basins(chain, forcing, options, ics=None, *, n_ics: int = 1, seed: int
     settings = BasinSettings(**sample, **{k: options[k] for k in RUN_OPTIONS if k in options})
     labeller = LockedCycleLabeller(chain, forcing,
                                    **{k: options[k] for k in LABELLER_OPTIONS if k in options})
-    return basin_fractions(chain, forcing, ics, settings=settings, labeller=labeller,
+    return basin_fractions(chain, forcing, settings, ics=ics, labeller=labeller,
                            n_workers=options.get("n_workers", 1),
                            progress=options.get("progress", False))
 
