@@ -104,7 +104,7 @@ def contributions(n, kind, seed=11):
 
 def reference_average(a):
     """High-accuracy G(a): Bessel integrals with tightened tolerances, contour and panels."""
-    from saf_core import _bessel_average as ba
+    from saf_core.averaging import bessel_average as ba
 
     saved = ba.TAIL_Z, ba.CONTOUR_STEP, ba.PANEL_PHASE
     ba.TAIL_Z, ba.CONTOUR_STEP, ba.PANEL_PHASE = 30.0, 0.06, 8.0
@@ -118,7 +118,7 @@ NESTED_MAX_N = {"comparable": 8, "dominant": 20}
 
 
 def scaling_rows():
-    from saf_core import _bessel_average as ba
+    from saf_core.averaging import bessel_average as ba
     from saf_core.averaging.slowflow import general_path
 
     rows = []

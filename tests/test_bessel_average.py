@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import saf_core as saf
-from saf_core import _bessel_average as ba
+from saf_core.averaging import bessel_average as ba
 from saf_core.averaging.slowflow import (general_path, heaviside_average, sign_average,
                                          sign_average_two_modes)
 

@@ -191,3 +191,43 @@ def test_submodule_names_used_by_notebooks_tests_and_tools(module):
     mod = importlib.import_module(module)
     missing = [name for name in SUBMODULE_NAMES[module] if not hasattr(mod, name)]
     assert not missing, f"{module} lacks {missing}"
+
+
+def _saf_imports(source: str):
+    """``(module, name)`` of every ``from saf_core... import name`` / ``import saf_core...``."""
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and not node.level and node.module \
+                and node.module.split(".")[0] == "saf_core":
+            yield from ((node.module, alias.name) for alias in node.names)
+        elif isinstance(node, ast.Import):
+            yield from ((alias.name, None) for alias in node.names
+                        if alias.name.split(".")[0] == "saf_core")
+
+
+def _repository_sources():
+    import json
+
+    for folder in ("tests", "tools", "benchmarks"):
+        for path in sorted((REPO / folder).rglob("*.py")):
+            yield path.relative_to(REPO), path.read_text()
+    for path in sorted((REPO / "book").glob("*.ipynb")):
+        cells = json.loads(path.read_text())["cells"]
+        code = ["".join(c["source"]) for c in cells if c["cell_type"] == "code"]
+        # IPython magics are not Python
+        yield path.relative_to(REPO), "\n".join(
+            line for cell in code for line in cell.splitlines() if not line.lstrip().startswith(("%", "!")))
+
+
+def test_every_saf_core_import_of_the_repository_resolves():
+    # the tests, tools, benchmarks and notebooks name only paths that exist (an old flat path
+    # such as saf_core.resonant or saf_core._bessel_average fails here, not in a notebook run)
+    bad = []
+    for where, source in _repository_sources():
+        for module, name in _saf_imports(source):
+            try:
+                mod = importlib.import_module(module)
+                if name is not None and not hasattr(mod, name):
+                    importlib.import_module(f"{module}.{name}")
+            except ImportError as exc:
+                bad.append(f"{where}: {module} {name or ''} ({exc})")
+    assert not bad, "\n".join(bad)
