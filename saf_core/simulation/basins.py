@@ -167,7 +167,8 @@ class BasinSettings:
     ----------
     n_ics : int
         Number of initial conditions :func:`sample_initial_conditions` draws (at most
-        ``MAX_ICS``).
+        ``MAX_ICS``); like ``seed`` and ``scheme``, not used when :func:`basin_fractions`
+        is given its initial conditions.
     seed : int
         Seed of that sample.
     scheme : {"paper", "uniform"}
@@ -183,9 +184,6 @@ class BasinSettings:
     settle_checks : int
     max_switches : int or None
         Zeno guard per run (label 0 when hit); None: the simulator's default guard.
-
-    ``n_ics``, ``seed`` and ``scheme`` are not used when :func:`basin_fractions` is given
-    its initial conditions.
 
     Examples
     --------
