@@ -112,12 +112,12 @@ class FixedLabeller:
 ])
 def test_a_labellers_output_is_checked_and_the_labeller_named(make, match):
     with pytest.raises(ValueError, match="`labeller` " + match):
-        saf.basin_fractions(SMALL, SIGN, n_ics=4, labeller=FixedLabeller(make), n_workers=1,
+        saf.basin_fractions(SMALL, SIGN, saf.BasinSettings(n_ics=4), labeller=FixedLabeller(make), n_workers=1,
                             progress=False)
 
 
 def test_a_labeller_with_integer_labels_in_range_is_used_as_it_is():
-    bf = saf.basin_fractions(SMALL, SIGN, n_ics=4, labeller=FixedLabeller(
+    bf = saf.basin_fractions(SMALL, SIGN, saf.BasinSettings(n_ics=4), labeller=FixedLabeller(
         lambda k: np.full(k, 2, dtype=np.int32)), n_workers=1, progress=False)
     assert bf.counts[2] == 4
 

@@ -9,13 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._util.results import Results
 from .._util.validation import ArgumentTypeError, as_bool, as_positive_scalar
 from ..model.checks import check_chain_forcing
 from ..model.chain import AveragingValidityWarning, Chain
 from ..averaging.axial import axial_eigenvalues, code_from_eigenvalues
 from ..model.forcing import HeavisideForcing
 from .flow import ResonantSlowFlow, check_order
-from .locked import ResultList
 
 #: Pairs closer than this many decay rates ``max(d_i, d_j)`` to a low-order ratio are
 #: examined, and locking widths are searched below it.  Widths measured with
@@ -63,6 +63,7 @@ class NearResonance:
     prediction_holds: bool
 
     def as_row(self) -> dict:
+        """One table row: the pair, its ratio, detuning, locking width and both stability answers."""
         return {"modes": self.modes, "ratio": f"{self.ratio[0]}:{self.ratio[1]}",
                 "frequency_ratio": self.frequency_ratio, "detuning": self.detuning,
                 "detuning/decay": self.detuning_in_decay_rates, "locking_width": self.locking_width,
@@ -159,7 +160,7 @@ def _locking_width(flow: ResonantSlowFlow, fallback: str, independent: str, rate
 
 
 def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool = True,
-                    scan: float | None = None) -> ResultList:
+                    scan: float | None = None) -> Results:
     """Mode pairs near a low-order frequency ratio and what the resonant flow says there.
 
     Every pair ``i < j`` is matched to its nearest coprime ratio ``p/r`` with
@@ -180,7 +181,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
 
     Returns
     -------
-    ResultList of NearResonance
+    Results of NearResonance
 
     Examples
     --------
@@ -208,7 +209,7 @@ def near_resonances(chain: Chain, forcing, max_order: int = 3, *, widths: bool =
                                   detuning=float(delta), detuning_in_decay_rates=float(in_rates),
                                   locking_width=float(width), independent=fallback,
                                   resonant=resonant, prediction_holds=resonant == fallback))
-    return ResultList(rows)
+    return Results(rows)
 
 
 #: Two near pairs that share a mode, each closer than this many decay rates to its ratio,
@@ -265,14 +266,14 @@ class LockingScreen:
         The pairs inside their locking width (``prediction_holds`` False).
     clusters : tuple of tuple
         Groups of :func:`resonance_clusters` linked by near-1:1 pairs.
-    examined : ResultList of NearResonance
+    examined : Results of NearResonance
         Every pair close enough to a low-order ratio to be examined.
     """
 
     clear: bool
     inside: tuple
     clusters: tuple
-    examined: ResultList
+    examined: Results
 
     def summary(self) -> str:
         """One line naming what makes the chain unclear (empty when it is clear)."""
