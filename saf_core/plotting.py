@@ -13,6 +13,76 @@ from .averaging.axial import axial_amplitudes
 from .averaging.critical import axial_points, mixed_points
 
 
+#: One colour per mode across the whole book: mode ``k`` (1-based) is drawn in
+#: ``MODE_COLORS[k - 1]`` in every figure (basin bars, envelopes, maps, curves).  These
+#: are matplotlib's default cycle ("C0", "C1", ...), written out so that a change of
+#: style cannot change them.
+MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
+               "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+#: Colour of "no single-mode limit cycle" (basin label 0, category "none").
+NO_MODE_COLOR = "#999999"
+
+
+def mode_color(k: int) -> str:
+    """The colour of mode ``k`` (1-based) in every figure of the book.
+
+    Examples
+    --------
+    >>> from saf_core.plotting import mode_color
+    >>> mode_color(1), mode_color(2)
+    ('#1f77b4', '#ff7f0e')
+    """
+    k = as_int(k, "k", minimum=1)
+    return MODE_COLORS[(k - 1) % len(MODE_COLORS)]
+
+
+def _mix(colors, lightness: float) -> str:
+    """Average of ``colors`` blended towards white by ``lightness`` (0: none, 1: white)."""
+    from matplotlib.colors import to_hex, to_rgb
+
+    rgb = np.mean([to_rgb(c) for c in colors], axis=0)
+    return to_hex(rgb + (1 - rgb) * lightness)
+
+
+def mode_tint(k: int, lightness: float = 0.55) -> str:
+    """``mode_color(k)`` blended towards white: the background of a map region where
+    mode ``k`` is the stable one."""
+    return _mix([mode_color(k)], lightness)
+
+
+def stability_code_colors(codes) -> dict:
+    """``{code: colour}`` for stability codes ("SUU", "SS", ...): a code with one
+    stable mode gets that mode's tint (:func:`mode_tint`), one with several stable
+    modes the mean of their colours, lighter the fewer modes are stable.
+
+    Examples
+    --------
+    >>> from saf_core.plotting import stability_code_colors, mode_tint
+    >>> colors = stability_code_colors(["SUU", "USU", "SSS"])
+    >>> colors["SUU"] == mode_tint(1), colors["USU"] == mode_tint(2)
+    (True, True)
+    """
+    out = {}
+    for code in codes:
+        stable = [k + 1 for k, c in enumerate(code) if c == "S"]
+        if not stable:
+            out[code] = NO_MODE_COLOR
+        elif len(stable) == 1:
+            out[code] = mode_tint(stable[0])
+        else:
+            out[code] = _mix([mode_color(k) for k in stable], 0.15)
+    return out
+
+
+def mode_category_colors(modes=(2, 4)) -> dict:
+    """Colours of the categories of a two-mode stability map (Fig. 8(d)):
+    ``"mode i"`` and ``"mode j"`` in their modes' tints, ``"bistable"`` their mixture,
+    ``"none"`` light grey."""
+    i, j = modes
+    return {f"mode {i}": mode_tint(i), f"mode {j}": mode_tint(j),
+            "bistable": _mix([mode_color(i), mode_color(j)], 0.15), "none": "#d9d9d9"}
+
+
 def _spring(ax, x0, x1, y, coils=5, height=0.12, **kw):
     xs = np.linspace(x0, x1, 4 * coils + 3)
     ys = np.full_like(xs, y)
@@ -211,7 +281,7 @@ def plot_basin_fractions(ax, fractions: dict, stderr: dict | None = None, *, n_m
         names.append("div.")
     heights = [100 * float(fractions.get(k, 0.0)) for k in labels]
     errs = None if stderr is None else [100 * float(stderr.get(k, 0.0)) for k in labels]
-    colors = [f"C{k - 1}" if k > 0 else "0.6" for k in labels]
+    colors = [mode_color(k) if k > 0 else NO_MODE_COLOR for k in labels]
     ax.bar(names, heights, yerr=errs, color=colors, capsize=3)
     tops = heights if errs is None else [h + e for h, e in zip(heights, errs)]
     for x, (h, top) in enumerate(zip(heights, tops)):
@@ -342,13 +412,13 @@ def plot_modal_envelopes(ax, t, amplitudes, *, A_star=None, slow=None, labels=No
     amplitudes = np.asarray(amplitudes)
     for k, row in enumerate(amplitudes):
         label = labels[k] if labels else f"$A_{k + 1}$"
-        ax.plot(t, row, color=f"C{k}", lw=0.9, label=label)
+        ax.plot(t, row, color=mode_color(k + 1), lw=0.9, label=label)
         if A_star is not None and np.isfinite(A_star[k]):
-            ax.axhline(A_star[k], color=f"C{k}", ls=":", lw=1)
+            ax.axhline(A_star[k], color=mode_color(k + 1), ls=":", lw=1)
     if slow is not None:
         ts, As = slow
         for k, row in enumerate(np.asarray(As)):
-            ax.plot(ts, np.abs(row), color=f"C{k}", ls="--", lw=1.2)
+            ax.plot(ts, np.abs(row), color=mode_color(k + 1), ls="--", lw=1.2)
     ax.set_xlabel("$t$")
     ax.set_ylabel("modal amplitude")
 

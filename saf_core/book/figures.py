@@ -236,13 +236,129 @@ class FrameLayout:
         return png
 
 
+#: Width, in inches, of the phone version of a page figure (see :func:`phone_layout`):
+#: at :data:`FIGURE_DPI` it is at most 460 px, shown in the 358 px column of a 390 px
+#: phone at 0.78 of its size, so 9 pt text appears at 9.7 CSS px.
+PHONE_WIDTH_IN = 4.6
+#: Viewport width (CSS px) up to which a page shows the phone version of its figures.
+PHONE_MAX_VIEWPORT = 600
+#: Height range, in inches, of one panel of a figure stacked for a phone.
+PHONE_PANEL_HEIGHT_IN = (2.3, 3.6)
+
+
+def _grid_cells(fig):
+    """``[(axes, row, col)]`` of a figure whose visible axes each fill one cell of one
+    GridSpec, in reading order; ``None`` when the figure is laid out otherwise (colour
+    bars, spans, insets, axes placed by hand)."""
+    cells, grid = [], None
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        if getattr(ax, "_colorbar", None) is not None:
+            return None
+        spec = ax.get_subplotspec()
+        if spec is None or (grid is not None and spec.get_gridspec() is not grid):
+            return None
+        grid = spec.get_gridspec()
+        rows, cols = spec.rowspan, spec.colspan
+        if len(rows) != 1 or len(cols) != 1:
+            return None
+        if not ax.axison and not ax.has_data() and not ax.get_legend():
+            continue  # an empty panel (a blank corner of a grid): left out when stacked
+        cells.append((ax, rows.start, cols.start))
+    return sorted(cells, key=lambda c: (c[1], c[2])) if cells else None
+
+
+def phone_layout(fig) -> bool:
+    """Lay ``fig`` out again for a phone, :data:`PHONE_WIDTH_IN` wide; ``False`` if that
+    gives overlapping or clipped text (the figure is then unusable and should be shown
+    only in its first layout).
+
+    A figure whose panels sit in a grid of several columns gets them stacked in one
+    column, each panel keeping its shape (within :data:`PHONE_PANEL_HEIGHT_IN`), with the
+    tick labels that shared axes had hidden shown again; any other figure is made
+    narrower at the same text size.  Either way its text is the same size in points and
+    so larger against the figure's width.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from saf_core.book.figures import phone_layout
+    >>> fig, axes = plt.subplots(1, 3, figsize=(7.5, 2.5), sharey=True)
+    >>> phone_layout(fig), [round(float(v), 2) for v in fig.get_size_inches()]
+    (True, [4.6, 10.8])
+    >>> [ax.get_subplotspec().get_geometry()[:2] for ax in axes]
+    [(3, 1), (3, 1), (3, 1)]
+    >>> plt.close(fig)
+    """
+    from matplotlib.gridspec import GridSpec
+
+    width, height = fig.get_size_inches()
+    cells = _grid_cells(fig)
+    engine = fig.get_layout_engine()
+    constrained = engine is not None and type(engine).__name__ == "ConstrainedLayoutEngine"
+    if cells is not None and cells[0][0].get_subplotspec().get_gridspec().ncols > 1:
+        nrows, ncols = cells[0][0].get_subplotspec().get_gridspec().get_geometry()
+        lo, hi = PHONE_PANEL_HEIGHT_IN
+        panel = float(np.clip(PHONE_WIDTH_IN * (height / nrows) / (width / ncols), lo, hi))
+        extra = 0.5 if fig._suptitle is not None else 0.0
+        stacked = GridSpec(len(cells), 1, figure=fig)
+        for k, (ax, _, _) in enumerate(cells):
+            ax.set_subplotspec(stacked[k])
+            ax.tick_params(labelleft=True, labelbottom=True)
+        for ax in fig.axes:
+            if all(ax is not c[0] for c in cells):
+                ax.set_visible(False)
+        fig.set_size_inches(PHONE_WIDTH_IN, panel * len(cells) + extra)
+    else:
+        fig.set_size_inches(PHONE_WIDTH_IN, height * PHONE_WIDTH_IN / width)
+    if not constrained:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "not compatible with tight_layout": checked below
+            fig.tight_layout()
+    canvas = _draw_agg(fig, FIGURE_DPI)
+    return _fits(fig, canvas.get_renderer())
+
+
+def _data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def responsive_html(fig) -> str:
+    """HTML of a page figure in two layouts: ``<picture>`` whose source for viewports up
+    to :data:`PHONE_MAX_VIEWPORT` px is the phone layout (:func:`phone_layout`) and whose
+    ``<img>`` is the figure as drawn.  Both PNGs carry their smallest text size
+    (:func:`figure_png`).  When the phone layout does not fit, only the figure as drawn
+    is given.  Changes ``fig`` (to its phone layout); the PNG as drawn is kept on it for
+    the PNG formatter of :func:`use_book_figures`.
+    """
+    wide = figure_png(fig, FIGURE_DPI, close=False)
+    fig._saf_book_png = wide
+    img = f'<img src="{_data_uri(wide)}" alt="figure" class="saf-figure"/>'
+    try:
+        fits = phone_layout(fig)
+    except Exception:  # a layout matplotlib cannot redo: the figure as drawn only
+        fits = False
+    if not fits:
+        return f'<picture class="saf-figure">{img}</picture>'
+    phone = figure_png(fig, FIGURE_DPI, close=False)
+    return (f'<picture class="saf-figure"><source media="(max-width: {PHONE_MAX_VIEWPORT}px)"'
+            f' srcset="{_data_uri(phone)}"/>{img}</picture>')
+
+
 def use_book_figures(shell=None) -> None:
-    """Show the figures of a notebook as :func:`figure_png` draws them (at
-    :data:`FIGURE_DPI`, carrying their smallest text size).
+    """Show the figures of a notebook as the book's pages need them: PNGs at
+    :data:`FIGURE_DPI` that carry their smallest text size (:func:`figure_png`), in two
+    layouts, the one drawn and one for phones (:func:`responsive_html`).
 
     Call it in a notebook's set-up cell after ``import matplotlib.pyplot``: it replaces
-    the PNG formatter that matplotlib's inline backend registers.  Outside IPython it
-    does nothing.
+    the PNG formatter that matplotlib's inline backend registers and adds an HTML one
+    (the book shows the HTML; a consumer without HTML gets the PNG as drawn).  Outside
+    IPython it does nothing.
     """
     if shell is None:
         try:
@@ -261,6 +377,9 @@ def use_book_figures(shell=None) -> None:
     # replace this one.
     plt.switch_backend(matplotlib.get_backend())
 
-    formatter = shell.display_formatter.formatters["image/png"]
-    formatter.for_type(Figure, lambda fig: base64.b64encode(
-        figure_png(fig, FIGURE_DPI, close=False)).decode("ascii"))
+    def png(fig):
+        data = getattr(fig, "_saf_book_png", None) or figure_png(fig, FIGURE_DPI, close=False)
+        return base64.b64encode(data).decode("ascii")
+
+    shell.display_formatter.formatters["image/png"].for_type(Figure, png)
+    shell.display_formatter.formatters["text/html"].for_type(Figure, responsive_html)
