@@ -276,7 +276,8 @@ def phone_layout(fig) -> bool:
 
     A figure whose panels sit in a grid of several columns gets them stacked in one
     column, each panel keeping its shape (within :data:`PHONE_PANEL_HEIGHT_IN`), with the
-    tick labels that shared axes had hidden shown again; any other figure is made
+    tick labels that shared axes had hidden shown again (one or two rows of more than
+    three panels become two columns instead, each former column a row); any other figure is made
     narrower at the same text size.  Either way its text is the same size in points and
     so larger against the figure's width.
 
@@ -301,17 +302,22 @@ def phone_layout(fig) -> bool:
     constrained = engine is not None and type(engine).__name__ == "ConstrainedLayoutEngine"
     if cells is not None and cells[0][0].get_subplotspec().get_gridspec().ncols > 1:
         nrows, ncols = cells[0][0].get_subplotspec().get_gridspec().get_geometry()
+        # a long row of panels (or two rows of them) becomes a column of short rows,
+        # each former column a row; other grids one panel per row, in reading order
+        transpose = ncols > 3 and nrows <= 2
+        rows, cols = (ncols, nrows) if transpose else (len(cells), 1)
         lo, hi = PHONE_PANEL_HEIGHT_IN
-        panel = float(np.clip(PHONE_WIDTH_IN * (height / nrows) / (width / ncols), lo, hi))
+        panel = float(np.clip(PHONE_WIDTH_IN / cols * (height / nrows) / (width / ncols),
+                              lo / cols, hi))
         extra = 0.5 if fig._suptitle is not None else 0.0
-        stacked = GridSpec(len(cells), 1, figure=fig)
-        for k, (ax, _, _) in enumerate(cells):
-            ax.set_subplotspec(stacked[k])
+        stacked = GridSpec(rows, cols, figure=fig)
+        for k, (ax, r, c) in enumerate(cells):
+            ax.set_subplotspec(stacked[c, r] if transpose else stacked[k, 0])
             ax.tick_params(labelleft=True, labelbottom=True)
         for ax in fig.axes:
             if all(ax is not c[0] for c in cells):
                 ax.set_visible(False)
-        fig.set_size_inches(PHONE_WIDTH_IN, panel * len(cells) + extra)
+        fig.set_size_inches(PHONE_WIDTH_IN, panel * rows + extra)
     else:
         fig.set_size_inches(PHONE_WIDTH_IN, height * PHONE_WIDTH_IN / width)
     if not constrained:

@@ -86,13 +86,15 @@ class Table:
 def _plain(html: str) -> str:
     import re
 
-    return re.sub(r"<[^>]+>", "", str(html))
+    from html import unescape
+
+    return unescape(re.sub(r"<[^>]+>", "", str(html)))
 
 
 def show_table(frame, names: Mapping[str, str] | None = None, *,
                formats: Mapping[str, object] | None = None, index: str | bool = False,
                columns=None, html_columns=(), stack: bool = False,
-               caption: str = "") -> Table:
+               caption: str = "", strict: bool = True) -> Table:
     """``frame`` (a pandas DataFrame or Series) as a table for readers.
 
     Parameters
@@ -117,6 +119,9 @@ def show_table(frame, names: Mapping[str, str] | None = None, *,
         wider than the screen.
     caption : str
         Caption above the table (HTML).
+    strict : bool
+        Refuse ``names`` and ``formats`` for columns the frame lacks (a typo); ``False``
+        for shared dictionaries that cover several tables.
 
     Returns
     -------
@@ -150,7 +155,7 @@ def show_table(frame, names: Mapping[str, str] | None = None, *,
         formats.setdefault("__index__", formats.get(label))
         columns = ["__index__", *(columns if columns is not None else frame.columns[1:])]
     unknown = [c for c in (*names, *formats) if c not in valid and c != "__index__"]
-    if unknown:
+    if unknown and strict:
         raise ValueError(f"`names`/`formats` name columns the frame lacks: {unknown}")
     columns = list(frame.columns if columns is None else columns)
     missing = [c for c in columns if c not in frame.columns]
@@ -165,3 +170,65 @@ def show_table(frame, names: Mapping[str, str] | None = None, *,
             cells.append(text if c in html_columns else escape(text))
         rows.append(cells)
     return Table(header, rows, stack=stack, caption=caption)
+
+
+# -- the simulated maps (saf_core.simulated_maps) -------------------------------------
+#: Headers in words of the columns of a simulated-map store and of its re-simulation.
+MAP_COLUMN_NAMES = {
+    "code": "predicted code", "modes_reached": "modes reached",
+    "missing": "stable but not reached", "extra": "unstable but reached",
+    "reason": "reason", "probe_fraction": "runs that stay (per mode)",
+    "efolds": "e-foldings of the instability in the time limit (per mode)",
+    "resonance_margin": "distance of a frequency ratio from a harmonic",
+    "amplitude_ratio": "amplitude / first-order A*",
+    "stored": "modes reached (stored)", "fresh": "modes reached (again)",
+    "max_fraction_change": "largest change of a fraction",
+    "chain_rel_change": "largest change of the chain (relative)",
+    "same_reason": "same reason",
+}
+
+
+def per_mode(text, percent: bool = False) -> str:
+    """``"2:0.5;3:17.1"`` (a map store's per-mode column) as ``"mode 2: 0.5, mode 3: 17.1"``
+    (values as percentages with ``percent``); empty stays empty.
+
+    Examples
+    --------
+    >>> from saf_core.book.tables import per_mode
+    >>> per_mode("2:0;3:0.5", percent=True), per_mode("1:14.4"), per_mode("")
+    ('mode 2: 0%, mode 3: 50%', 'mode 1: 14.4', '')
+    """
+    if not isinstance(text, str) or not text:
+        return ""
+    parts = []
+    for item in text.split(";"):
+        mode, value = item.split(":")
+        shown = f"{float(value):.0%}" if percent else f"{float(value):.3g}"
+        parts.append(f"mode {mode}: {shown}")
+    return ", ".join(parts)
+
+
+MAP_COLUMN_FORMATS = {
+    "probe_fraction": lambda v: per_mode(v, percent=True), "efolds": per_mode,
+    "resonance_margin": "{:.1%}", "amplitude_ratio": "{:.2f}",
+    "max_fraction_change": "{:.2f}", "chain_rel_change": "{:.1e}",
+    "modes_reached": lambda v: str(v).replace(",", ", "),
+}
+
+
+def map_cells_table(frame, axes: Mapping[str, str], columns=None, **kwargs) -> Table:
+    """Cells of a simulated map (or its re-simulation) as a table for readers: the two
+    axes named by ``axes`` (``{"q1": "q₁", ...}``) first, then ``columns`` (default all
+    of :data:`MAP_COLUMN_NAMES` the frame has), with headers in words and per-mode
+    columns written out (:func:`per_mode`)."""
+    columns = [c for c in (columns or MAP_COLUMN_NAMES) if c in frame.columns]
+    return show_table(frame, {**MAP_COLUMN_NAMES, **axes}, formats=MAP_COLUMN_FORMATS,
+                      columns=[*axes, *columns], strict=False, **kwargs)
+
+
+def counts_table(counts: Mapping[str, int], what: str = "cells", key: str = "") -> Table:
+    """A ``{name: count}`` mapping as a two-column table ("reason", "cells")."""
+    import pandas as pd
+
+    series = pd.Series(dict(counts), name=what).rename_axis(key)
+    return show_table(series, index=key or True)
