@@ -49,8 +49,12 @@ book: $(STAMP) $(NODE_STAMP)
 # Run the notebooks interactively (as root, e.g. in a container, Jupyter needs --allow-root);
 # jupyterlab-myst (book extra) renders the MyST roles and directives of the prose.
 LAB_ARGS ?= $(if $(filter 0,$(shell id -u)),--allow-root,)
+# It opens a reading copy of book/ (tools/lab_book.py, in _build/lab/): the prose shows the
+# values of the last `make book` (or "run the notebook to see this value") where the book
+# glues them, and the citations as names; copies a reader changed are kept.
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab --notebook-dir=book $(LAB_ARGS)
+	$(PY) tools/lab_book.py
+	$(VENV)/bin/jupyter lab --notebook-dir=_build/lab $(LAB_ARGS)
 
 # Every benchmark, each against a baseline timed in the same run: benchmarks/results/latest.json
 bench: $(STAMP)

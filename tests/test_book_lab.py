@@ -1,12 +1,16 @@
 """`make lab` renders the book's MyST: JupyterLab with jupyterlab-myst, read by Chromium.
 
-A JupyterLab server is started from the venv as ``make lab`` starts it (``jupyter lab
---notebook-dir=book``, ``--allow-root`` as root), headless, on a free local port with a
-token, on a copy of ``book/`` (opening a notebook writes checkpoints beside it).  Debian's
+A JupyterLab server is started from the venv as ``make lab`` starts it (the reading copy
+of ``tools/lab_book.py``, ``jupyter lab --notebook-dir=<it>``, ``--allow-root`` as root),
+headless, on a free local port with a token, in a temporary folder.  The copy is made
+without an executed build, so every glued value reads "run the notebook to see this
+value".  Debian's
 Chromium, driven by Playwright with every non-local request refused, opens chapter 1 and
 checks that its markdown cells went through jupyterlab-myst: the roles ``{cite}``,
 ``{numref}`` and ``{eq}`` of the prose are rendered, not shown as raw text, as JupyterLab's
-own markdown renderer would show them.
+own markdown renderer would show them; that a chapter's glued values show as that
+sentence and its citations as names, never as raw keys or warnings; and that opening a
+chapter, with its kernel started, does not mark it modified.
 """
 from __future__ import annotations
 
@@ -26,6 +30,8 @@ from pathlib import Path
 import pytest
 
 from test_book_browser import CHROMIUM, CHROMIUM_ARGS
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
 
 pytestmark = pytest.mark.browser
 
@@ -76,7 +82,8 @@ def lab():
     if not jupyter.exists():
         pytest.fail(f"no {jupyter}: run `make install`")
     work = Path(tempfile.mkdtemp(prefix="saf-book-lab-"))
-    shutil.copytree(REPO / "book", work / "book")
+    subprocess.run([sys.executable, str(REPO / "tools" / "lab_book.py"), "--out", str(work / "book"),
+                    "--executed", str(work / "no-build")], check=True, capture_output=True)
     port, token = _free_port(), secrets.token_hex(16)
     base = f"http://127.0.0.1:{port}"
     # a home of its own: no user settings, workspaces or runtime files are read or left
@@ -162,3 +169,42 @@ def test_lab_renders_myst_roles(lab, chromium):
         "markdown cells not rendered by jupyterlab-myst"
     assert eq_links > 0  # {eq} became a link to its equation
     assert external == []
+
+
+GLUED = "02_sdof_sign.ipynb"
+
+
+def test_lab_shows_values_not_glue_keys_and_opens_unmodified(lab, chromium):
+    import re
+
+    from lab_book import RUN_ME
+
+    base, token = lab
+    source = json.loads((REPO / "book" / GLUED).read_text())
+    prose = "".join("".join(c["source"]) for c in source["cells"] if c["cell_type"] == "markdown")
+    keys = set(re.findall(r"\{glue:text\}`([^`:]+)", prose))
+    cites = set(re.findall(r"\{cite\}`([^`]+)`", prose))
+    assert keys and cites, f"{GLUED} no longer glues values and cites: pick a chapter that does"
+    page = chromium.new_page(viewport={"width": 1400, "height": 1000})
+    page.set_default_timeout(RENDER_S * 1000)
+    try:
+        page.goto(f"{base}/lab/tree/{GLUED}?reset&token={token}")
+        page.wait_for_selector(".jp-MarkdownCell .myst")
+        # let the kernel start (JupyterLab writes its language_info then): the execution
+        # indicator reports it idle; give it a few seconds more in any case
+        try:
+            page.wait_for_function("() => [...document.querySelectorAll('.jp-Notebook-ExecutionIndicator')]"
+                                   ".some(e => e.getAttribute('data-status') === 'idle')",
+                                   timeout=RENDER_S * 1000)
+        except Exception:
+            pass
+        page.wait_for_timeout(5000)
+        text = page.eval_on_selector_all(".jp-MarkdownCell .myst", "ns => ns.map(n => n.innerText).join('\\n')")
+        dirty = page.locator(".lm-TabBar-tab.jp-mod-dirty").count()
+    finally:
+        page.close()
+    shown_keys = sorted(k for k in keys if re.search(rf"(?<![\w.]){re.escape(k)}(?![\w])", text))
+    assert shown_keys == [], "glue keys shown as text in JupyterLab"
+    assert RUN_ME.strip("*") in text
+    assert not any(c in text for c in cites), "citation keys shown as text"
+    assert dirty == 0, "opening the notebook marked it modified"
