@@ -475,8 +475,9 @@ def test_no_page_pans_sideways_on_a_phone(browser, html_root):
         settle(page, path)
         got = page.evaluate(PANS)
         page.close()
-        if got["panned"] > 0:
-            panning[str(path.relative_to(html_root))] = f"pans {got['panned']} px"
+        if got["panned"] > 0 or got["width"] > got["viewport"]:
+            panning[str(path.relative_to(html_root))] = \
+                f"pans {got['panned']} px, content {got['width']} px wide"
     assert panning == {}
 
 

@@ -247,15 +247,13 @@ PHONE_PANEL_HEIGHT_IN = (2.3, 3.6)
 
 
 def _grid_cells(fig):
-    """``[(axes, row, col)]`` of a figure whose visible axes each fill one cell of one
-    GridSpec, in reading order; ``None`` when the figure is laid out otherwise (colour
-    bars, spans, insets, axes placed by hand)."""
+    """``[(axes, row, col)]`` of a figure whose visible axes (colour bars aside) each fill
+    one cell of one GridSpec, in reading order; ``None`` when the figure is laid out
+    otherwise (spans, insets, axes placed by hand)."""
     cells, grid = [], None
     for ax in fig.axes:
-        if not ax.get_visible():
+        if not ax.get_visible() or getattr(ax, "_colorbar", None) is not None:
             continue
-        if getattr(ax, "_colorbar", None) is not None:
-            return None
         spec = ax.get_subplotspec()
         if spec is None or (grid is not None and spec.get_gridspec() is not grid):
             return None
@@ -267,6 +265,22 @@ def _grid_cells(fig):
             continue  # an empty panel (a blank corner of a grid): left out when stacked
         cells.append((ax, rows.start, cols.start))
     return sorted(cells, key=lambda c: (c[1], c[2])) if cells else None
+
+
+def _take_colorbars(fig):
+    """Remove the figure's colour bars; ``[(mappable, parents, label, shrink)]`` to add
+    them again once the parents have moved (``None`` for a colour bar not made by
+    ``fig.colorbar(..., ax=...)``)."""
+    bars = []
+    for cax in [a for a in fig.axes if getattr(a, "_colorbar", None) is not None]:
+        info = getattr(cax, "_colorbar_info", None)
+        if not info or not info.get("parents"):
+            return None
+        cb = cax._colorbar
+        label = cb.long_axis.get_label_text()
+        bars.append((cb.mappable, list(info["parents"]), label, info.get("shrink", 1.0)))
+        cb.remove()
+    return bars
 
 
 def phone_layout(fig) -> bool:
@@ -297,10 +311,16 @@ def phone_layout(fig) -> bool:
     from matplotlib.gridspec import GridSpec
 
     width, height = fig.get_size_inches()
-    cells = _grid_cells(fig)
     engine = fig.get_layout_engine()
     constrained = engine is not None and type(engine).__name__ == "ConstrainedLayoutEngine"
-    if cells is not None and cells[0][0].get_subplotspec().get_gridspec().ncols > 1:
+    bars = _take_colorbars(fig)   # the parents of removed colour bars fill their cells again
+    cells = _grid_cells(fig) if bars is not None else None
+    columns = cells[0][0].get_subplotspec().get_gridspec().ncols if cells else 1
+    if cells is None or columns == 1:
+        for mappable, parents, label, shrink in bars or []:   # as they were
+            fig.colorbar(mappable, ax=parents if len(parents) > 1 else parents[0],
+                         label=label, shrink=shrink)
+    else:
         nrows, ncols = cells[0][0].get_subplotspec().get_gridspec().get_geometry()
         # a long row of panels (or two rows of them) becomes a column of short rows,
         # each former column a row; other grids one panel per row, in reading order
@@ -314,12 +334,24 @@ def phone_layout(fig) -> bool:
         for k, (ax, r, c) in enumerate(cells):
             ax.set_subplotspec(stacked[c, r] if transpose else stacked[k, 0])
             ax.tick_params(labelleft=True, labelbottom=True)
-        for ax in fig.axes:
+        for ax in fig.axes:   # blank corners of the grid
             if all(ax is not c[0] for c in cells):
                 ax.set_visible(False)
         fig.set_size_inches(PHONE_WIDTH_IN, panel * rows + extra)
-    else:
-        fig.set_size_inches(PHONE_WIDTH_IN, height * PHONE_WIDTH_IN / width)
+        if not constrained:
+            import warnings
+
+            # a colour bar of several panels goes to their right: keep room for it
+            right = 0.86 if any(len(p) > 1 for _, p, _, _ in bars) else 1.0
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                fig.tight_layout(rect=(0, 0, right, 1))
+        for mappable, parents, label, shrink in bars:
+            fig.colorbar(mappable, ax=parents if len(parents) > 1 else parents[0],
+                         label=label, shrink=min(1.0, shrink))
+        canvas = _draw_agg(fig, FIGURE_DPI)
+        return _fits(fig, canvas.get_renderer())
+    fig.set_size_inches(PHONE_WIDTH_IN, height * PHONE_WIDTH_IN / width)
     if not constrained:
         import warnings
 
