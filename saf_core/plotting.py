@@ -21,6 +21,8 @@ MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
                "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
 #: Colour of "no single-mode limit cycle" (basin label 0, category "none").
 NO_MODE_COLOR = "#999999"
+#: Colour of a stability code with every mode stable (e.g. "SSS"), a mixture of all.
+ALL_STABLE_COLOR = "#d6cce3"
 
 
 def mode_color(k: int) -> str:
@@ -53,7 +55,8 @@ def mode_tint(k: int, lightness: float = 0.55) -> str:
 def stability_code_colors(codes) -> dict:
     """``{code: colour}`` for stability codes ("SUU", "SS", ...): a code with one
     stable mode gets that mode's tint (:func:`mode_tint`), one with several stable
-    modes the mean of their colours, lighter the fewer modes are stable.
+    modes the mean of their colours, lightened, and one with every mode stable (of three
+    or more) :data:`ALL_STABLE_COLOR`.
 
     Examples
     --------
@@ -69,8 +72,10 @@ def stability_code_colors(codes) -> dict:
             out[code] = NO_MODE_COLOR
         elif len(stable) == 1:
             out[code] = mode_tint(stable[0])
+        elif len(stable) == len(code) and len(code) > 2:
+            out[code] = ALL_STABLE_COLOR
         else:
-            out[code] = _mix([mode_color(k) for k in stable], 0.15)
+            out[code] = _mix([mode_color(k) for k in stable], 0.4)
     return out
 
 
