@@ -483,7 +483,7 @@ def test_no_page_pans_sideways_on_a_phone(browser, html_root):
 
 # Tables and code blocks of the article whose content is wider than their box: cut off
 # (overflow hidden) or scrolled.  `cue` says whether a scrolled table shows the shadow of
-# saf-book.css (class saf-table).
+# saf-book.css at the side that has more (a gradient background on its scrolling box).
 CUT = """() => {
     const out = [];
     const article = document.querySelector('.bd-article');
@@ -501,7 +501,7 @@ CUT = """() => {
         const beyond = Math.round(r.right - col.right);
         if (worst > 1 || beyond > 1) {
             out.push({kind: el.tagName.toLowerCase(), hidden: Math.max(worst, beyond),
-                      cue: !!(scroller && scroller.classList.contains('saf-table')),
+                      cue: !!(scroller && getComputedStyle(scroller).backgroundImage.includes('gradient')),
                       text: el.innerText.slice(0, 60).replace(/\s+/g, ' ')});
         }
     }
