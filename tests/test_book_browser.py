@@ -27,6 +27,9 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-backg
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 pytestmark = pytest.mark.browser
+#: A page of 2 MB (the widget pages, with their frames) can take more than the default
+#: 30 s to load on the shared 2-core machine under load (measured: load average 20+).
+NAVIGATION_S = 120
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +59,7 @@ def open_page(browser, path: Path, errors: list | None = None):
     """Open a built page; any request that is not to a local file fails the test.
     Console errors and uncaught exceptions are appended to ``errors`` if given."""
     page = browser.new_page()
+    page.set_default_timeout(NAVIGATION_S * 1000)
     external = []
     if errors is not None:
         page.on("console", lambda msg: errors.append(f"console: {msg.text[:300]}")
