@@ -488,24 +488,25 @@ def test_no_page_pans_sideways_on_a_phone(browser, html_root):
 # Tables and code blocks of the article whose content is wider than their box: cut off
 # (overflow hidden) or scrolled.  `cue` says whether a scrolled table shows the shadow of
 # saf-book.css at the side that has more (a gradient background on its scrolling box).
-CUT = """() => {
+CUT = r"""() => {
     const out = [];
     const article = document.querySelector('.bd-article');
     if (!article) return out;
     const col = article.getBoundingClientRect();
     for (const el of article.querySelectorAll('table, pre')) {
         if (el.offsetParent === null) continue;
-        let box = el, worst = 0, scroller = null;
+        let box = el, worst = 0, cue = false;
         while (box && box !== article) {
             const extra = box.scrollWidth - box.clientWidth;
-            if (extra > 1 && extra > worst) { worst = extra; scroller = box; }
+            if (extra > 1 && extra > worst) worst = extra;
+            cue = cue || getComputedStyle(box).backgroundImage.includes('gradient');
             box = box.parentElement;
         }
         const r = el.getBoundingClientRect();
         const beyond = Math.round(r.right - col.right);
         if (worst > 1 || beyond > 1) {
             out.push({kind: el.tagName.toLowerCase(), hidden: Math.max(worst, beyond),
-                      cue: !!(scroller && getComputedStyle(scroller).backgroundImage.includes('gradient')),
+                      cue: cue,
                       text: el.innerText.slice(0, 60).replace(/\s+/g, ' ')});
         }
     }
