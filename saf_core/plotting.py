@@ -196,7 +196,8 @@ def plot_basin_fractions(ax, fractions: dict, stderr: dict | None = None, *, n_m
     ax : matplotlib Axes
     fractions : dict
         ``{label: fraction}`` with label ``k`` = single-mode limit cycle of mode ``k``,
-        ``0`` = anything else, ``-1`` = diverged (``saf_core`` basin labels).
+        ``-2`` = mixed-mode motion, ``0`` = anything else, ``-1`` = diverged (``saf_core``
+        basin labels).
     stderr : dict, optional
         Standard errors with the same keys, drawn as error bars.
     n_modes : int
@@ -206,12 +207,15 @@ def plot_basin_fractions(ax, fractions: dict, stderr: dict | None = None, *, n_m
     labels = list(range(1, n_modes + 1)) + [0]
     # short tick labels (the axis says "mode") so five or six bars fit a narrow panel
     names = [str(k) for k in range(1, n_modes + 1)] + ["other"]
+    if fractions.get(-2, 0):      # steady mixed-mode motion (saf_core.simulation.mixed_modes)
+        labels.append(-2)
+        names.append("mixed")
     if fractions.get(-1, 0):
         labels.append(-1)
         names.append("div.")
     heights = [100 * float(fractions.get(k, 0.0)) for k in labels]
     errs = None if stderr is None else [100 * float(stderr.get(k, 0.0)) for k in labels]
-    colors = [f"C{k - 1}" if k > 0 else "0.6" for k in labels]
+    colors = [f"C{k - 1}" if k > 0 else ("#9e9ac8" if k == -2 else "0.6") for k in labels]
     ax.bar(names, heights, yerr=errs, color=colors, capsize=3)
     tops = heights if errs is None else [h + e for h, e in zip(heights, errs)]
     for x, (h, top) in enumerate(zip(heights, tops)):
@@ -447,7 +451,8 @@ def plot_category_map(ax, x, y, categories, *, order=None, colors=None, names=("
 
 
 #: Markers of the cells whose simulated modes differ from the prediction, by reason.
-REASON_MARKERS = {"tiny basin": ("o", "white"), "near resonance": ("s", "#e6550d"),
+REASON_MARKERS = {"tiny basin": ("o", "white"), "mixed-mode attractor": ("P", "#9e9ac8"),
+                  "locked pair": ("s", "#e6550d"), "near resonance": ("s", "#e6550d"),
                   "slow transient": ("^", "#fdd0a2"), "amplitude off": ("D", "#c7e9c0"),
                   "unexplained": ("X", "red")}
 

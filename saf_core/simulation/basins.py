@@ -6,9 +6,10 @@ near the sphere of radius ``2 L_1`` of eq. (11) in modal amplitude space -- and
 counting which single-mode limit cycle each one reaches.  This module does that with
 the exact simulator of :mod:`saf_core.simulation.simulate`.
 
-Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``0`` = anything
-else (mixed, quasi-periodic, decayed to rest, not settled within the time limit);
-``-1`` = diverged.
+Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``-2``
+(:data:`saf_core.simulation.mixed_modes.MIXED`) = steady mixed-mode motion, two or more
+modes at their own frequencies; ``0`` = anything else (decayed to rest, not settled within
+the time limit, not recognised); ``-1`` = diverged.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ from ..averaging.axial import axial_amplitudes
 from ..averaging.critical import amplitude_bounds
 from ..model.forcing import SignForcing
 from .labellers import LockedCycleLabeller
+from .mixed_modes import MIXED
 from .simulate import default_max_switches, divergence_bounds, modal_amplitudes
 
 SCHEMES = ("paper", "uniform")
@@ -175,6 +177,11 @@ class BasinSettings:
     settle_checks : int
     max_switches : int or None
         Zeno guard per run (label 0 when hit); None: the simulator's default guard.
+    mixed_checks : int
+        Consecutive checks a run must be labelled mixed
+        (:data:`~saf_core.simulation.mixed_modes.MIXED`) before it stops there: 12 slowest
+        decay times by default, the span over which the mixed motion of the sign map's
+        cell (2.15, 0.65) was first seen to persist.
 
     Examples
     --------
@@ -187,6 +194,7 @@ class BasinSettings:
     settle: bool = True
     settle_checks: int = 3
     max_switches: int | None = None
+    mixed_checks: int = 12
 
     def __post_init__(self):
         object.__setattr__(self, "t_max", as_scalar_in(self.t_max, "t_max", 0.0, MAX_DECAY_TIMES,
@@ -194,6 +202,7 @@ class BasinSettings:
         object.__setattr__(self, "window", as_positive_scalar(self.window, "window"))
         object.__setattr__(self, "settle", as_bool(self.settle, "settle"))
         object.__setattr__(self, "settle_checks", _as_count(self.settle_checks, "settle_checks"))
+        object.__setattr__(self, "mixed_checks", _as_count(self.mixed_checks, "mixed_checks"))
         if self.max_switches is not None:
             object.__setattr__(self, "max_switches", _as_count(self.max_switches, "max_switches"))
         if self.window > self.t_max:
@@ -254,12 +263,16 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labe
         st = status[idx]
         lab[st == _kernel.DIVERGED] = -1
         lab[st == _kernel.MAX_SWITCHES] = 0
-        same = (lab == labels[idx]) & (lab > 0)
-        streak[idx] = np.where(same, streak[idx] + 1, np.where(lab > 0, 1, 0))
+        named = (lab > 0) | (lab == MIXED)
+        same = (lab == labels[idx]) & named
+        streak[idx] = np.where(same, streak[idx] + 1, np.where(named, 1, 0))
         labels[idx] = lab
         stop = st != _kernel.RUNNING
         if settings.settle:
-            now_settled = streak[idx] >= settings.settle_checks
+            # steady mixed motion must persist longer before the run stops on it
+            need = np.where(lab == MIXED, max(settings.settle_checks, settings.mixed_checks),
+                            settings.settle_checks)
+            now_settled = streak[idx] >= need
             settled[idx[now_settled]] = True
             stop |= now_settled
         done[idx[stop]] = True
@@ -275,11 +288,11 @@ class BasinResult:
     Attributes
     ----------
     fractions, stderr, counts : dict
-        Per label (-1, 0, 1..n, every key present): fraction ``f`` of the initial
+        Per label (-2 mixed, -1, 0, 1..n, every key present): fraction ``f`` of the initial
         conditions, its binomial standard error ``sqrt(f(1-f)/N)``, and the count.
     labels : ndarray (N,)
-        Per initial condition: ``k`` = limit cycle of mode ``k``, 0 = other / not
-        settled, -1 = diverged.
+        Per initial condition: ``k`` = limit cycle of mode ``k``, -2 = mixed-mode motion,
+        0 = other / not settled, -1 = diverged.
     amplitudes : ndarray (N, n)
         Modal amplitudes at the end of each run.
     frequency : ndarray (N,)
@@ -459,7 +472,7 @@ def basin_fractions(ch: Chain, forcing, n_ics: int = 1000, seed: int = 0, *,
                 bar.update(blocks[i].size)
     merged = {key: np.concatenate([res[key] for res in results]) for key in results[0]}
     labels = merged["labels"]
-    keys = sorted(set(range(-1, ch.n + 1)) | {int(k) for k in np.unique(labels)})
+    keys = sorted(set(range(-1, ch.n + 1)) | {MIXED} | {int(k) for k in np.unique(labels)})
     counts = {k: int(np.sum(labels == k)) for k in keys}
     fractions = {k: counts[k] / N for k in keys}
     stderr = {k: math.sqrt(fractions[k] * (1 - fractions[k]) / N) for k in keys}

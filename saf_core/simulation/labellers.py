@@ -1,9 +1,10 @@
 """Labels of simulated end states: which single-mode limit cycle (or locked cycle of a
 near-resonant pair) a run has reached.
 
-Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``0`` = anything
-else (mixed, quasi-periodic, decayed to rest, not settled within the time limit);
-``-1`` = diverged.
+Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``-2``
+(:data:`saf_core.simulation.mixed_modes.MIXED`) = steady mixed-mode motion, two or more
+modes at their own frequencies; ``0`` = anything else (decayed to rest, not settled within
+the time limit, not recognised); ``-1`` = diverged.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from ..averaging.axial import axial_amplitudes
 from ..model.forcing import SignForcing
 from ..resonance.flow import ResonantSlowFlow
 from ..resonance.screen import near_resonances
+from .mixed_modes import MIXED, MIXED_SHARE, tip_velocity_shares
 from .simulate import SimulationResult, as_state, modal_amplitudes
 
 #: Harmonics of the tip force summed in the forced-response level of a passive mode.
@@ -79,7 +81,13 @@ class LimitCycleLabeller:
     amplitude is within ``amp_rtol`` of ``A_k*``, every other mode is no larger than
     ``other_factor`` times its forced response to that cycle (:func:`forced_levels`)
     and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;
-    otherwise 0.
+    otherwise 0.  A state that passes these tests, or one left at 0 whose frequency is
+    that of the mode carrying most of the tip velocity, is labelled
+    :data:`~saf_core.simulation.mixed_modes.MIXED` instead when some other mode carries a
+    free oscillation -- not the response forced by that mode's cycle -- of more than
+    ``mixed_share`` of its tip velocity
+    (:func:`saf_core.simulation.mixed_modes.tip_velocity_shares`, issue #18): on the
+    committed sign map such states had been counted as mode 1.
 
     Its subclass :class:`LockedCycleLabeller` is the default labeller of
     :func:`basin_fractions`.  Any object with the same
@@ -92,8 +100,11 @@ class LimitCycleLabeller:
 
     Labels are integers: positive ones name attractors (a run stops once the same
     positive label was found at ``settle_checks`` consecutive checks), ``0`` means "not
-    identified", and ``-1`` is set by the orchestration for diverged runs.  The
-    labeller must be picklable to run on a process pool or a cluster.
+    identified", :data:`~saf_core.simulation.mixed_modes.MIXED` (``-2``) steady mixed-mode
+    motion (a run stops on it after ``mixed_checks`` consecutive checks,
+    :class:`~saf_core.simulation.basins.BasinSettings`), and ``-1`` is set by the
+    orchestration for diverged runs.  The labeller must be picklable to run on a process
+    pool or a cluster.
 
     Parameters
     ----------
@@ -101,6 +112,9 @@ class LimitCycleLabeller:
     forcing : SignForcing or HeavisideForcing
     amp_rtol, freq_rtol, other_factor : float
         Tolerances of the criteria above (positive).
+    mixed_share : float or None
+        Free tip-velocity share above which a state is mixed
+        (:data:`~saf_core.simulation.mixed_modes.MIXED_SHARE`); None: no mixed label.
 
     Examples
     --------
@@ -117,11 +131,15 @@ class LimitCycleLabeller:
     amp_rtol: float = 0.1
     freq_rtol: float = 0.01
     other_factor: float = 3.0
+    mixed_share: float | None = MIXED_SHARE
 
     def __post_init__(self):
         check_chain_forcing(self.chain, self.forcing)
         for name in ("amp_rtol", "freq_rtol", "other_factor"):
             object.__setattr__(self, name, as_positive_scalar(getattr(self, name), name))
+        if self.mixed_share is not None:
+            object.__setattr__(self, "mixed_share",
+                               as_positive_scalar(self.mixed_share, "mixed_share"))
         A_star = axial_amplitudes(self.chain, self.forcing)
         object.__setattr__(self, "_A_star", A_star)
         object.__setattr__(self, "_levels", forced_levels(self.chain, self.forcing, A_star))
@@ -136,9 +154,37 @@ class LimitCycleLabeller:
             raise ValueError(f"`v` must have the shape of `x`, {xs.shape}")
         freq = np.full(xs.shape[0], np.nan) if frequency is None else \
             np.broadcast_to(np.asarray(frequency, float), (xs.shape[0],))
-        A = modal_amplitudes((xs.T, vs.T), self.chain).T
-        return labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
-                            self.amp_rtol, self.freq_rtol, self.other_factor)
+        y, yd = (c.T for c in self.chain.to_modal(xs.T, vs.T))
+        A = np.hypot(y, yd / self.chain.omega)
+        labels = labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
+                              self.amp_rtol, self.freq_rtol, self.other_factor)
+        single = labels > 0
+        labels = self._locked_labels(A, labels)
+        return self._mixed_labels(y, yd, A, freq, labels, single)
+
+    def _locked_labels(self, A, labels):
+        """Labels of states the single-mode criteria leave at 0 (none here)."""
+        return labels
+
+    def _mixed_labels(self, y, yd, A, freq, labels, single):
+        """:data:`MIXED` for states on a mode's cycle by the single-mode criteria
+        (``single``), or left at 0 with the frequency of the mode carrying most of the
+        tip velocity, whose other modes carry a free share above ``mixed_share``
+        (:func:`saf_core.simulation.mixed_modes.tip_velocity_shares`)."""
+        if self.mixed_share is None:
+            return labels
+        w = self.chain.omega
+        dominant = np.argmax(A * w * np.abs(self.chain.tip), axis=1)
+        with np.errstate(invalid="ignore"):
+            on_freq = np.abs(freq / w[dominant] - 1) <= self.freq_rtol
+        mode = np.where(single, labels, dominant + 1)
+        candidate = single | ((labels == 0) & on_freq & np.isfinite(self._A_star[dominant]))
+        labels = labels.copy()
+        for k in np.unique(mode[candidate]):
+            idx = np.flatnonzero(candidate & (mode == k))
+            shares = tip_velocity_shares(self.chain, self.forcing, y[idx], yd[idx], k, freq[idx])
+            labels[idx[shares > self.mixed_share]] = MIXED
+        return labels
 
     def label_run(self, result: SimulationResult) -> int:
         """Label of a run's final state, with the frequency from its switches in the last
@@ -194,14 +240,11 @@ class LockedCycleLabeller(LimitCycleLabeller):
             locked.extend(s for s in flow.locked_points() if s.stable)
         object.__setattr__(self, "locked_states", tuple(locked))
 
-    def label_states(self, x, v, frequency=None) -> np.ndarray:
-        labels = np.asarray(super().label_states(x, v, frequency)).copy()
+    def _locked_labels(self, A, labels):
         if not self.locked_states or not np.any(labels == 0):
             return labels
+        labels = labels.copy()
         n = self.chain.n
-        xs = as_state(x, n, "x", batch=True)
-        vs = as_state(v, n, "v", batch=True)
-        A = modal_amplitudes((xs.T, vs.T), self.chain).T
         for state in self.locked_states:
             pair = [m - 1 for m in state.modes]
             dom = state.dominant - 1
@@ -213,6 +256,7 @@ class LockedCycleLabeller(LimitCycleLabeller):
                     ok &= A[:, j] <= self.other_factor * self._levels[dom, j]
             labels[ok] = state.dominant
         return labels
+
 
 def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
                     freq_rtol: float = 0.01, other_factor: float = 3.0):

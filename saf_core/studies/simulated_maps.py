@@ -38,19 +38,31 @@ outcome of a direct test on the cell's own runs:
     on a transient), or whose instability is too weak to show within the time limit:
     fewer than :data:`SLOW_EFOLDS` e-foldings (column ``efolds``), where runs put on
     weakly unstable cycles were measured to need more than that to leave them;
-``"near resonance"``
-    none of the direct tests explains the difference, and some frequency ratio
-    ``omega_j/omega_i`` lies within :data:`NEAR_RESONANCE` (relative) of a harmonic
-    of the forcing (:func:`resonance_margin`), where the passive modes are forced
-    strongly and exchange energy in a way first-order averaging ignores, or the cell's
-    chain is inside a locking width (column ``clear_of_locking`` False: the designer
-    found no chain its locking-width screen clears, :func:`saf_core.design_for_q`);
+``"mixed-mode attractor"``
+    runs that end on steady mixed-mode motion (label
+    :data:`saf_core.simulation.mixed_modes.MIXED`: two or more modes at their own
+    frequencies) and are still mixed when continued for :data:`CONTINUE` of the time
+    limit (runs that leave it count as a slow transient); for a missing mode, probes
+    started on its cycle that settle on such motion;
+``"locked pair"``
+    none of the direct tests explains the difference, and two modes of the cell's
+    chain lie inside a computed locking width (column ``clear_of_locking`` False,
+    :func:`saf_core.resonance.screen.locking_screen`): the resonant slow flow of the pair,
+    not the independent-phase criterion, decides there;
 ``"unexplained"``
     none of the above.
 
-Initial conditions labelled 0 (mixed, not on one mode's cycle) or -1 (diverged) are
+Column ``mode_reasons`` keeps, for each missing or extra mode, the reasons found for that
+mode (``"1:slow transient;3:tiny basin"``); ``run_reasons`` those of the runs labelled 0,
+-1 or mixed; ``reason`` is their union.  :mod:`saf_core.studies.map_reasons` adds the exact
+codes (issue #18) and reports which reasons discriminate.  Stores computed before
+issue #18 gave ``"near resonance"`` where a frequency ratio lay within
+:data:`NEAR_RESONANCE` of a harmonic (:func:`resonance_margin`, still a column); that test
+also holds in most agreeing cells, so it is no longer a reason.
+
+Initial conditions labelled 0 (not on one mode's cycle), -1 (diverged) or mixed are
 reported with a reason too, even when the modes reached agree.  The continuation
-checks run on at most ``probe_ics`` of the runs concerned.
+checks run on at most ``probe_ics`` of the runs concerned (half of them for mixed runs).
 """
 from __future__ import annotations
 
@@ -70,13 +82,14 @@ from ..model.chain import AveragingValidityWarning, Chain
 from ..design.search import DEFAULT_SCREEN, SCREEN_MODES
 from ..averaging.axial import axial_amplitudes, axial_eigenvalues, heaviside_delta_hat
 from ..model.forcing import HeavisideForcing, SignForcing
+from ..simulation.mixed_modes import MIXED
 from ..resonance.screen import locking_screen
 from .sweeps import ChainFromQ, ChainFromQTilde, basin_row, read_store, sweep
 
 #: A frequency ratio within this relative distance of a harmonic (see
-#: :func:`resonance_margin`) counts as near resonance.  The designs keep 5-20 % where they
-#: can (a design at the 10 % margin counts as near), so this reason is given only to
-#: cells that the direct tests below leave unexplained.
+#: :func:`resonance_margin`) counted as near resonance in stores computed before issue #18
+#: (the designs keep 5-20 % where they can); kept for :mod:`saf_core.studies.map_reasons`,
+#: which shows that the test does not discriminate.
 NEAR_RESONANCE = 0.11
 #: A predicted instability with fewer e-foldings than this over the time limit is slow.
 #: Measured (``tools/slow_efolds_evidence.py``, output ``book/data/maps_slow_efolds.json``,
@@ -93,7 +106,10 @@ CONTINUE = 0.25
 DRIFT = 0.1
 #: Relative spread of the probe initial conditions around a limit cycle (tiny-basin test).
 PROBE_SPREAD = 0.05
-REASONS = ("tiny basin", "near resonance", "slow transient", "amplitude off", "unexplained")
+REASONS = ("tiny basin", "mixed-mode attractor", "locked pair", "slow transient",
+           "amplitude off", "unexplained")
+#: Reasons of stores computed before issue #18 (still counted by :func:`agreement_summary`).
+OLD_REASONS = ("near resonance",)
 #: Defaults of :func:`saf_core.simulation.basins.basin_fractions` that the classification needs.
 _SETTLE_DEFAULTS = {"window": 1.0, "settle_checks": 3, "t_max": 40.0}
 
@@ -175,21 +191,43 @@ def _still_moving(ch: Chain, forcing, bf, idx, options: dict, t_max: float) -> n
     return (drift > DRIFT) | (labels != 0)
 
 
-def _label0_reasons(ch, forcing, bf, off, options, settings, limit, near) -> set:
+def _label0_reasons(ch, forcing, bf, off, options, settings, limit, locked) -> set:
     """Reasons for the runs of ``bf`` labelled 0 or -1 (``off`` from :func:`_off_prediction`),
     from at most ``limit`` continued runs of each kind."""
     reasons = set()
     t_max = settings["t_max"]
     off_idx = np.flatnonzero(off)[:limit]
     rest_idx = np.flatnonzero((bf.labels == 0) & ~off)[:limit]
-    moving = _still_moving(ch, forcing, bf, np.concatenate([off_idx, rest_idx]), options, t_max)
+    drift, later = _continued(ch, forcing, bf, np.concatenate([off_idx, rest_idx]), options,
+                              t_max)
+    if np.any(later == MIXED):
+        reasons.add("mixed-mode attractor")
+    moving = ((drift > DRIFT) | (later != 0)) & (later != MIXED)
     off_moving, rest_moving = moving[:off_idx.size], moving[off_idx.size:]
-    if np.any(~off_moving):
+    off_still = ~off_moving & (later[:off_idx.size] != MIXED)
+    rest_still = ~rest_moving & (later[off_idx.size:] != MIXED)
+    if np.any(off_still):
         reasons.add("amplitude off")
     if np.any(off_moving) or np.any(rest_moving):
         reasons.add("slow transient")
-    if np.any(~rest_moving) or np.any(bf.labels == -1):
-        reasons.add("near resonance" if near else "unexplained")
+    if np.any(rest_still) or np.any(bf.labels == -1):
+        reasons.add("locked pair" if locked else "unexplained")
+    return reasons
+
+
+def _mixed_reasons(ch, forcing, bf, options, settings, limit) -> set:
+    """Reasons for the runs of ``bf`` labelled :data:`~saf_core.simulation.mixed_modes.MIXED`: continued
+    to ``(1 + CONTINUE) t_max`` without the settle rule, runs still mixed there make the
+    cell's mixed motion a steady attractor; runs that left it for a cycle were a transient."""
+    idx = np.flatnonzero(bf.labels == MIXED)[:max(1, limit // 2)]
+    if idx.size == 0:
+        return set()
+    _, later = _continued(ch, forcing, bf, idx, options, settings["t_max"])
+    reasons = set()
+    if np.any(later == MIXED):
+        reasons.add("mixed-mode attractor")
+    if np.any(later != MIXED):
+        reasons.add("slow transient")
     return reasons
 
 
@@ -225,8 +263,8 @@ class MapCellStudy:
         start = time.perf_counter()
         bf = basin_fractions(ch, forcing, n_ics=self.n_ics, seed=self.seed, **options)
         with warnings.catch_warnings():
-            # "code" is the paper's independent-phase prediction by design; a cell near a
-            # resonance is reported by the classification below ("near resonance"), so the
+            # "code" is the paper's independent-phase prediction by design; a chain inside a
+            # locking width is reported by the classification below ("locked pair"), so the
             # stability_code warning would only repeat it on the worker's stderr.
             warnings.simplefilter("ignore", AveragingValidityWarning)
             row = basin_row(ch, forcing, bf)
@@ -237,12 +275,14 @@ class MapCellStudy:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             clear = locking_screen(ch, forcing).clear
-        near = margin < NEAR_RESONANCE or not clear
+        locked = not clear
         settings = self.settings()
         tau = slowest_decay_time(ch)
         unsettled = float(np.mean((bf.labels == 0) & ~bf.settled))
         growth = axial_eigenvalues(ch, forcing)
         reasons = set()
+        # the reasons found for each mode that is missing or extra (the disagreement itself)
+        per_mode = {k: set() for k in sorted(missing | extra)}
         probe_hits, efolds = {}, {}
         amp_rtol = settings.get("amp_rtol", 0.1)
         freq_rtol = settings.get("freq_rtol", 0.01)
@@ -253,15 +293,17 @@ class MapCellStudy:
             probe = basin_fractions(ch, forcing, ics=ics, **options)
             probe_hits[k] = probe.fractions[k]
             if probe.fractions[k] >= 0.5:
-                reasons.add("tiny basin")
+                per_mode[k].add("tiny basin")
                 continue
             # Probes that left for another mode: that cycle does not attract here.
             if np.any((probe.labels > 0) & (probe.labels != k)):
-                reasons.add("near resonance" if near else "unexplained")
+                per_mode[k].add("locked pair" if locked else "unexplained")
+            # Probes that settled on mixed motion: it took the cycle's place.
+            per_mode[k] |= _mixed_reasons(ch, forcing, probe, options, settings, self.probe_ics)
             p_off, p_ratio = _off_prediction(ch, forcing, probe, amp_rtol, freq_rtol,
                                             other_factor)
-            reasons |= _label0_reasons(ch, forcing, probe, p_off, options, settings,
-                                       self.probe_ics, near)
+            per_mode[k] |= _label0_reasons(ch, forcing, probe, p_off, options, settings,
+                                           self.probe_ics, locked)
             ratios.append(p_ratio[p_off])
         for k in sorted(extra):
             # Run the initial conditions labelled k without the settle rule to the time
@@ -273,15 +315,24 @@ class MapCellStudy:
             rate = float(np.nanmax(growth[k - 1])) if np.any(np.isfinite(growth[k - 1])) else 0.0
             efolds[k] = rate * settings["t_max"] * tau
             if long.fractions[k] < 0.5 or efolds[k] < SLOW_EFOLDS:
-                reasons.add("slow transient")
-            elif near:
-                reasons.add("near resonance")
+                per_mode[k].add("slow transient")
+            elif locked:
+                per_mode[k].add("locked pair")
             else:
-                reasons.add("unexplained")
+                per_mode[k].add("unexplained")
         off, off_ratio = _off_prediction(ch, forcing, bf, amp_rtol, freq_rtol, other_factor)
-        if np.any(bf.labels <= 0):
+        if np.any((bf.labels == 0) | (bf.labels == -1)):
             reasons |= _label0_reasons(ch, forcing, bf, off, options, settings,
-                                       self.probe_ics, near)
+                                       self.probe_ics, locked)
+        reasons |= _mixed_reasons(ch, forcing, bf, options, settings, self.probe_ics)
+        mixed = bf.labels == MIXED
+        A_star = axial_amplitudes(ch, forcing)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mixed_amps = (np.median(bf.amplitudes[mixed], axis=0) / A_star if np.any(mixed)
+                          else np.full(ch.n, np.nan))
+        runs = set(reasons)
+        for found in per_mode.values():
+            reasons |= found
         ratios.insert(0, off_ratio[off])
         ratios = np.concatenate(ratios)
         amp_ratio = float(np.median(ratios)) if ratios.size else math.nan
@@ -289,6 +340,10 @@ class MapCellStudy:
             "predicted": _modes_text(predicted), "agree": not missing and not extra,
             "missing": _modes_text(missing), "extra": _modes_text(extra),
             "reason": ";".join(r for r in REASONS if r in reasons),
+            "mode_reasons": ";".join(f"{k}:" + "+".join(r for r in REASONS if r in found)
+                                     for k, found in per_mode.items()),
+            "run_reasons": ";".join(r for r in REASONS if r in runs),
+            "mixed_amplitudes": ";".join(f"{a:.3g}" for a in mixed_amps),
             "unsettled": unsettled, "amplitude_off": float(np.mean(off)),
             "amplitude_ratio": amp_ratio, "resonance_margin": margin,
             "clear_of_locking": clear,
@@ -543,7 +598,8 @@ def read_map(store):
     frame = read_store(store)
     if frame.empty:
         raise ValueError(f"`store` {str(store)!r} holds no simulated map")
-    for c in ("predicted", "missing", "extra", "reason", "probe_fraction", "efolds"):
+    for c in ("predicted", "missing", "extra", "reason", "probe_fraction", "efolds",
+              "mode_reasons", "run_reasons", "mixed_amplitudes"):
         # a store written before a column existed reads it as empty
         frame[c] = frame[c].fillna("").astype(str) if c in frame.columns else ""
     meta = json.loads(settings_path(store).read_text())
@@ -557,7 +613,7 @@ def agreement_summary(frame) -> dict:
     ok = frame[frame["error"] == ""] if "error" in frame.columns else frame
     out = {"cells": int(len(frame)), "designed": int(len(ok)), "agree": int(ok["agree"].sum()),
            "disagree": int((~ok["agree"].astype(bool)).sum())}
-    for reason in REASONS:
+    for reason in REASONS + OLD_REASONS:
         out[reason] = int(ok["reason"].str.contains(reason, regex=False).sum())
     if "clear_of_locking" in ok.columns:   # stores from before the designer's screen lack it
         out["not clear of locking"] = int((~ok["clear_of_locking"].astype(bool)).sum())

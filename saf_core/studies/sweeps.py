@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..simulation.basins import basin_fractions
+from ..simulation.mixed_modes import MIXED
 from ..design.targets import design_for_q, design_for_q_tilde
 from ..resonance.screen import stability_code
 from ..model.forcing import HeavisideForcing, SignForcing
@@ -180,7 +181,7 @@ def basin_row(ch, forcing, bf) -> dict:
     row = {"code": stability_code(ch, forcing), "n_ics": bf.n_ics,
            "modes_reached": ",".join(str(k) for k in bf.modes_reached)}
     for label in sorted(bf.counts):
-        name = {-1: "diverged", 0: "other"}.get(label, f"mode{label}")
+        name = {MIXED: "mixed", -1: "diverged", 0: "other"}.get(label, f"mode{label}")
         row[f"f_{name}"] = bf.fractions[label]
         row[f"se_{name}"] = bf.stderr[label]
     return row
