@@ -13,6 +13,7 @@ parts:
       - file: book/06_appendices
       - file: book/07_beyond
       - file: book/08_near_resonance
+      - file: book/09_exact_orbits
   - caption: Reference
     chapters:
       - file: book/reproduction_status

@@ -8,17 +8,19 @@ import pandas as pd
 import pytest
 
 import saf_core as saf
-from saf_core.studies.map_reasons import (REASON_ORDER, TESTS, explain_map, explanation_summary,
-                                  reason_statistics, stable_modes)
+from saf_core.studies.map_reasons import (REASON_ORDER, TESTS, exact_map, explain_map,
+                                          explanation_summary, read_exact, reason_statistics,
+                                          stable_modes, write_exact)
 from saf_core.studies.simulated_maps import MapSettings
 
 SETTINGS = MapSettings.for_plane("sign", n_cells=2)
 
 
-def _row(chain, code, reached, *, reason="", mode_reasons="", margin=0.3, clear=True):
+def _row(chain, code, reached, *, reason="", mode_reasons="", margin=0.3, clear=True, cell=0):
     predicted = stable_modes(code)
     reached_set = {int(k) for k in reached.split(",") if k}
-    row = {"q1": 1.0, "q2": 1.0, "code": code, "modes_reached": reached,
+    x, y = SETTINGS.axes
+    row = {"q1": float(x[cell % 2]), "q2": float(y[cell // 2]), "code": code, "modes_reached": reached,
            "agree": predicted == reached_set, "reason": reason, "mode_reasons": mode_reasons,
            "resonance_margin": margin, "clear_of_locking": clear, "beta": chain.beta}
     row.update({f"m{i + 1}": float(m) for i, m in enumerate(chain.masses)})
@@ -69,10 +71,23 @@ def test_each_disagreeing_mode_needs_its_own_reason(chain):
                                         "unexplained": 1}
 
 
-def test_exact_codes_default_to_the_cells_own_chains(chain):
-    frame = pd.DataFrame([_row(chain, "SSS", "1,2,3")])
+def test_exact_codes_default_to_the_cells_own_chains(chain, tmp_path):
+    other = saf.Chain([1.0, 2.12, 0.12], [1.0, 1.36, 0.30], beta=0.02)
+    frame = pd.DataFrame([_row(chain, "SSS", "1,2,3", cell=3), _row(other, "SSU", "1,2", cell=0)])
+    exact = exact_map(frame, SETTINGS)
+    assert exact["exact_code"].tolist() == [saf.exact_stability_code(c, SETTINGS.forcing())
+                                            for c in (chain, other)]
+    assert exact["q1"].tolist() == frame["q1"].tolist()
     out = explain_map(frame, SETTINGS)
-    assert out["exact_code"].iloc[0] == saf.exact_stability_code(chain, SETTINGS.forcing())
+    assert out["exact_code"].tolist() == exact["exact_code"].tolist()
+    # the CSV next to a store reads back the same codes and multipliers
+    store = tmp_path / "maps_sign.parquet"
+    write_exact(exact, store)
+    back = read_exact(store)
+    assert back["exact_code"].tolist() == exact["exact_code"].tolist()
+    assert np.allclose(back["mu1"], exact["mu1"], rtol=1e-9, equal_nan=True)
+    with pytest.raises(ValueError, match="no exact codes"):
+        read_exact(tmp_path / "maps_heaviside.parquet")
 
 
 def test_exact_codes_must_match_the_rows(chain):

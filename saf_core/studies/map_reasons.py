@@ -44,6 +44,7 @@ The old *near resonance* reason (a frequency ratio within
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -87,20 +88,82 @@ def _mode_reasons(text) -> dict:
     return out
 
 
-def exact_codes(frame, settings: MapSettings, *, progress: bool = False) -> list:
-    """The exact stability code (:func:`saf_core.exact_stability_code`) of every cell's
-    stored chain under the map's forcing, in the frame's row order."""
-    from ..orbits.orbit import exact_stability_code
+def exact_path(store) -> Path:
+    """``maps_sign.parquet`` -> ``maps_sign_exact.csv``: where ``make maps`` keeps the
+    exact codes of a simulated map's cells."""
+    store = Path(store)
+    return store.with_name(store.stem + "_exact.csv")
 
-    forcing = settings.forcing()
-    codes = []
-    rows = frame.itertuples(index=False)
-    if progress:
-        from tqdm.auto import tqdm
-        rows = tqdm(rows, total=len(frame), desc="exact codes")
-    for row in rows:
-        codes.append(exact_stability_code(cell_chain(row._asdict(), settings), forcing))
-    return codes
+
+def exact_map(frame, settings: MapSettings, *, n_workers: int = 1, executor=None):
+    """The exact stability map over a simulated map's own chains.
+
+    :func:`saf_core.exact_stability_map` at the map's ``beta``, ``eps`` and ``x0`` with
+    ``chains`` the stored chain of every cell (:func:`~saf_core.studies.simulated_maps.cell_chain`;
+    cells without a chain are skipped).
+
+    Returns
+    -------
+    DataFrame
+        One row per row of ``frame``, in its order: the map's point names, ``exact_code``
+        and the exact map's layers (``averaged``, ``mu<k>``, ``kind<k>``, ``switches<k>``,
+        ``grazing_margin``, ``error``).
+    """
+    import pandas as pd
+
+    from ..orbits.maps import exact_stability_map
+
+    x, y = settings.axes
+    names = settings.names
+    col = np.rint((frame[names[0]].to_numpy() - x[0]) / (x[1] - x[0])).astype(int) \
+        if len(x) > 1 else np.zeros(len(frame), int)
+    row = np.rint((frame[names[1]].to_numpy() - y[0]) / (y[1] - y[0])).astype(int) \
+        if len(y) > 1 else np.zeros(len(frame), int)
+    grid = [[None] * len(x) for _ in y]
+    ok = frame["error"].fillna("").eq("") if "error" in frame.columns else \
+        pd.Series(True, index=frame.index)
+    for (_, cell), r, c, good in zip(frame.iterrows(), row, col, ok):
+        if good:
+            grid[r][c] = cell_chain(cell, settings)
+    exact = exact_stability_map(x, y, plane=settings.plane, beta=settings.beta,
+                                eps=settings.eps, x0=settings.x0, chains=grid,
+                                n_workers=n_workers, executor=executor).to_frame()
+    exact = exact.drop(columns=[c for c in ("n_stable",) if c in exact.columns])
+    exact = exact.rename(columns={exact.columns[0]: names[0], exact.columns[1]: names[1],
+                                  "code": "exact_code"})
+    picked = exact.iloc[row * len(x) + col].reset_index(drop=True)
+    picked[names[0]] = frame[names[0]].to_numpy()
+    picked[names[1]] = frame[names[1]].to_numpy()
+    return picked
+
+
+def write_exact(exact, store) -> Path:
+    """Write a frame of :func:`exact_map` next to the simulated map ``store``."""
+    path = exact_path(store)
+    exact.to_csv(path, index=False, na_rep="nan", float_format="%.10g")
+    return path
+
+
+def _aligned(exact, frame, names):
+    """The rows of ``exact`` in the order of ``frame``'s cells (matched by their point)."""
+    key = lambda f: list(zip(np.round(f[names[0]].to_numpy(), 9),        # noqa: E731
+                             np.round(f[names[1]].to_numpy(), 9)))
+    where = {point: i for i, point in enumerate(key(exact))}
+    missing = [p for p in key(frame) if p not in where]
+    if missing:
+        raise ValueError(f"`exact` has no code for the cells {missing[:3]} of `frame`")
+    return exact.iloc[[where[p] for p in key(frame)]].reset_index(drop=True)
+
+
+def read_exact(store):
+    """The exact codes ``make maps`` wrote next to a simulated map (:func:`exact_path`)."""
+    import pandas as pd
+
+    path = exact_path(store)
+    if not path.exists():
+        raise ValueError(f"`store` {str(store)!r} has no exact codes ({path.name}): run "
+                         "`make maps` (or tools/make_maps.py --exact-only)")
+    return pd.read_csv(path, keep_default_na=False, na_values=["nan"])
 
 
 def _slow_instability(chain, forcing, code: str, t_max: float) -> bool:
@@ -122,8 +185,10 @@ def explain_map(frame, settings: MapSettings, exact=None):
     frame : DataFrame
         A map from :func:`saf_core.studies.simulated_maps.read_map`.
     settings : MapSettings
-    exact : sequence of str, optional
-        Exact codes in the frame's order (default: :func:`exact_codes`).
+    exact : DataFrame or sequence of str, optional
+        The exact codes in the frame's order: a frame from :func:`exact_map` or
+        :func:`read_exact` (column ``exact_code``) or the codes themselves; default
+        :func:`exact_map` (computed here).
 
     Returns
     -------
@@ -137,7 +202,13 @@ def explain_map(frame, settings: MapSettings, exact=None):
     """
     from ..resonance.screen import resonant_stability_code
 
-    codes = list(exact_codes(frame, settings) if exact is None else exact)
+    if exact is None:
+        exact = exact_map(frame, settings)
+    if hasattr(exact, "columns"):
+        exact = _aligned(exact, frame, settings.names)
+        codes = list(exact["exact_code"])
+    else:
+        codes = list(exact)
     if len(codes) != len(frame):
         raise ValueError(f"`exact` must hold one code per row of `frame` ({len(frame)}), "
                          f"got {len(codes)}")
