@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import saf_core as saf
+from saf_core.simulation.mixed_modes import MIXED
 from saf_core import InitialConditions
 from saf_core.simulation.labellers import forced_levels
 
@@ -102,9 +103,14 @@ def test_label_attractor_criteria():
     x = np.array([s[0] for s in states])
     v = np.array([s[1] for s in states])
     f = np.array([s[2] for s in states])
-    np.testing.assert_array_equal(saf.label_attractor(ch, F, x, v, f), [2, 0, 0, 0, 3])
-    assert saf.label_attractor(ch, F, x[0], v[0], f[0]) == 2
-    assert saf.label_attractor(ch, F, x[0], v[0]) == 0        # frequency unknown
+    # the single-mode criteria alone (these states leave out the passive modes' forced
+    # response, which the mixed label counts as a free oscillation: tests/test_mixed_modes.py)
+    single = dict(mixed_share=None)
+    np.testing.assert_array_equal(saf.label_attractor(ch, F, x, v, f, **single), [2, 0, 0, 0, 3])
+    assert saf.label_attractor(ch, F, x[0], v[0], f[0], **single) == 2
+    assert saf.label_attractor(ch, F, x[0], v[0], **single) == 0        # frequency unknown
+    # mode 1 at half its amplitude beside mode 2's cycle, at mode 2's frequency: mixed
+    assert saf.label_attractor(ch, F, x[3], v[3], f[3]) == MIXED
 
 
 def test_label_attractor_bad_input():

@@ -259,7 +259,8 @@ class LockedCycleLabeller(LimitCycleLabeller):
 
 
 def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: float = 0.1,
-                    freq_rtol: float = 0.01, other_factor: float = 3.0):
+                    freq_rtol: float = 0.01, other_factor: float = 3.0,
+                    mixed_share: float | None = MIXED_SHARE):
     """Label end states by the single-mode limit cycle they sit on (:class:`LimitCycleLabeller`).
 
     Parameters
@@ -272,7 +273,7 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
     frequency : float or array_like, optional
         Dominant angular frequency of each state (when ``x`` is an array); NaN or
         missing fails the frequency test.
-    amp_rtol, freq_rtol, other_factor : float
+    amp_rtol, freq_rtol, other_factor, mixed_share : float
         Tolerances, see :class:`LimitCycleLabeller`.
 
     Returns
@@ -287,7 +288,7 @@ def label_attractor(ch: Chain, forcing, x, v=None, frequency=None, *, amp_rtol: 
     >>> int(saf.label_attractor(ch, saf.SignForcing(0.01), res))
     1
     """
-    labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor)
+    labeller = LimitCycleLabeller(ch, forcing, amp_rtol, freq_rtol, other_factor, mixed_share)
     if isinstance(x, SimulationResult):
         return labeller.label_run(x)
     if v is None:

@@ -32,7 +32,8 @@ Reasons, in the order a disagreeing mode is attributed to them
     missing mode whose probes settled on that motion.
 ``"amplitude off"``, ``"slow transient"``
     the direct tests of :mod:`saf_core.studies.simulated_maps` on the runs of the missing or
-    extra mode.  As tests on the cell: ``"slow transient"`` holds when a mode that
+    extra mode (column ``mode_reasons``; a store written before that column existed has
+    only the cell's reasons, which then stand for each of its missing and extra modes).  As tests on the cell: ``"slow transient"`` holds when a mode that
     Table 1 calls unstable grows by fewer than :data:`~saf_core.studies.simulated_maps.SLOW_EFOLDS`
     e-foldings within the time limit; ``"amplitude off"`` when some runs of the cell
     sit on a cycle more than 10 % from ``A_k*``.
@@ -56,6 +57,8 @@ from .simulated_maps import NEAR_RESONANCE, SLOW_EFOLDS, MapSettings, cell_chain
 #: Order in which a disagreeing mode is attributed to the reasons that explain it.
 REASON_ORDER = ("exact threshold", "locked pair", "tiny basin", "mixed-mode attractor",
                 "amplitude off", "slow transient")
+#: Reasons found by the direct tests on a cell's own runs (:mod:`saf_core.studies.simulated_maps`).
+SIM_REASONS = ("tiny basin", "mixed-mode attractor", "amplitude off", "slow transient")
 #: The reasons' tests in words (the rows of :func:`reason_statistics`).
 TESTS = {
     "exact threshold": "the exact code's stable modes differ from Table 1's",
@@ -220,6 +223,7 @@ def explain_map(frame, settings: MapSettings, exact=None):
     holds["near resonance (old)"] = []
     explains = {r: [] for r in REASON_ORDER}
     explained, explanation, resonant = [], [], []
+    per_stored = "mode_reasons" in frame.columns and frame["mode_reasons"].fillna("").ne("").any()
     for _, row in out.iterrows():
         chain = cell_chain(row, settings)
         table, exact_code = str(row["code"]), str(row["exact_code"])
@@ -242,6 +246,10 @@ def explain_map(frame, settings: MapSettings, exact=None):
         holds["slow transient"].append(_slow_instability(chain, forcing, table, t_max))
         holds["near resonance (old)"].append(float(row["resonance_margin"]) < NEAR_RESONANCE)
         per_mode = _mode_reasons(row.get("mode_reasons", ""))
+        if not per_stored:
+            # a store from before per-mode reasons: the cell's direct tests stand for
+            # every missing or extra mode (as chapters 4 and 5 counted them)
+            per_mode = {k: reasons & set(SIM_REASONS) for k in stable_modes(table) ^ reached}
         differing = sorted((stable_modes(table) ^ reached))
         found = {}
         for k in differing:
@@ -250,7 +258,7 @@ def explain_map(frame, settings: MapSettings, exact=None):
                 "exact threshold": (k in stable_modes(exact_code)) == sim_stable,
                 "locked pair": locked and (k in stable_modes(res_code)) == sim_stable,
             }
-            for r in ("tiny basin", "mixed-mode attractor", "amplitude off", "slow transient"):
+            for r in SIM_REASONS:
                 candidates[r] = r in per_mode.get(k, set())
             found[k] = [r for r in REASON_ORDER if candidates[r]]
         for r in REASON_ORDER:
