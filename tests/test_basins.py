@@ -164,7 +164,7 @@ def test_suu_all_mode_one_and_result_table():
     frame = bf.to_frame()
     assert list(frame.columns) == ["label", "count", "fraction", "stderr", "locked"]
     assert not frame["locked"].any() and bf.locked_cycles == ()  # no pair near 1:1
-    assert frame["count"].sum() == 60 and set(frame["label"]) == {-1, 0, 1, 2, 3}
+    assert frame["count"].sum() == 60 and set(frame["label"]) == {MIXED, -1, 0, 1, 2, 3}
     # amplitudes at the end sit on the mode-1 cycle, frequency near omega_1
     A_star = saf.axial_amplitudes(ch, saf.SignForcing(EPS))
     assert np.all(np.abs(bf.amplitudes[:, 0] / A_star[0] - 1) < 0.1)

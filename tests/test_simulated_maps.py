@@ -50,10 +50,12 @@ def test_cell_centres_avoid_table1_boundaries():
 
 
 def test_agreeing_cell_reports_table1_prediction():
-    ch = saf.design_for_q([1.6, 1.6], beta=0.02)
+    # (1.6, 1.6), the cell used here before issue #18, agrees no longer: the exact mode-1
+    # cycle of its chain is unstable and its runs end on steady mixed-mode motion
+    ch = saf.design_for_q([1.05, 0.65], beta=0.02)
     row = MapCellStudy(n_ics=30)(ch, SIGN)
     # Table 1 from the q values alone, independent of the chain
-    assert row["code"] == saf.stability_code_from_q([1.6, 1.6]) == "SSS"
+    assert row["code"] == saf.stability_code_from_q([1.05, 0.65]) == "SSS"
     assert row["predicted"] == "1,2,3" and row["modes_reached"] == "1,2,3"
     assert row["agree"] and row["reason"] == ""
     assert row["m1"] == ch.masses[0] and row["k3"] == ch.stiffnesses[2]
@@ -62,7 +64,7 @@ def test_agreeing_cell_reports_table1_prediction():
 def test_unreached_stable_mode_is_a_tiny_basin():
     # Two initial conditions cannot reach all three stable modes of an SSS cell; the
     # probe started on the missing cycle stays there, so its basin exists.
-    ch = saf.design_for_q([1.6, 1.6], beta=0.02)
+    ch = saf.design_for_q([1.05, 0.65], beta=0.02)
     row = MapCellStudy(n_ics=2)(ch, SIGN)
     assert not row["agree"] and row["missing"]
     assert row["reason"] == "tiny basin"
@@ -127,7 +129,7 @@ def test_missing_mode_whose_probes_settle_off_amplitude_is_amplitude_off():
     drift, labels = _continued(ch, heav, probe, np.arange(4), opts, t_max=40.0)
     assert (drift < DRIFT).all() and (labels == 0).all()
     reasons = _label0_reasons(ch, heav, probe, off, opts, MapCellStudy().settings(), 4,
-                              near=True)
+                              locked=True)
     assert reasons == {"amplitude off"}
 
 
