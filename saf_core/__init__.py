@@ -44,8 +44,10 @@ __all__ = [
 ]
 from .design.search import DesignError
 from .design.targets import design_for_q, design_for_q_tilde
+from .model.spectral import chain_for_q, chain_for_q_tilde, chain_from_spectrum
 
-__all__ += ["DesignError", "design_for_q", "design_for_q_tilde"]
+__all__ += ["DesignError", "design_for_q", "design_for_q_tilde",
+            "chain_for_q", "chain_for_q_tilde", "chain_from_spectrum"]
 from . import plotting
 
 __all__ += ["plotting"]
@@ -83,3 +85,6 @@ from .orbits.maps import exact_stability_map
 __all__ += ["NoOrbitError", "OrbitBranch", "PeriodicOrbit", "PeriodicOrbits", "StabilityChange",
             "continue_orbit", "exact_stability_code", "exact_stability_map", "exact_threshold",
             "periodic_orbit", "periodic_orbits"]
+from .studies.cluster import ClusterError, SchedulerLost, connect_scheduler
+
+__all__ += ["ClusterError", "SchedulerLost", "connect_scheduler"]
