@@ -329,13 +329,27 @@ def cmd_maps(args, out):
         grid.update({k: v for k, v in (("n_cells", args.n_cells), ("n_ics", args.n_ics))
                      if v is not None})
         settings[plane] = MapSettings.for_plane(plane, **grid)
+    from .studies.map_reasons import exact_map, explain_map, explanation_summary, write_exact
+    from .studies.simulated_maps import read_map
+
     with _cluster(args, out) as client:
         for plane in args.planes:
             start = time.perf_counter()
-            frame = simulated_map(settings[plane], store=stores[plane], executor=client,
-                                  n_workers=args.workers, progress=not args.no_progress)
-            print(f"{plane}: {len(frame)} cells in {time.perf_counter() - start:.1f} s "
-                  f"({stores[plane]});", agreement_summary(frame), file=out, flush=True)
+            if args.exact_only:
+                frame, settings[plane] = read_map(stores[plane])
+            else:
+                frame = simulated_map(settings[plane], store=stores[plane], executor=client,
+                                      n_workers=args.workers, progress=not args.no_progress)
+                print(f"{plane}: {len(frame)} cells in {time.perf_counter() - start:.1f} s "
+                      f"({stores[plane]});", agreement_summary(frame), file=out, flush=True)
+            # the exact codes of the cells' own chains, next to the store (issue #18)
+            start = time.perf_counter()
+            exact = exact_map(frame, settings[plane], n_workers=args.workers or 1)
+            path = write_exact(exact, stores[plane])
+            print(f"{plane}: exact codes of {len(exact)} cells in "
+                  f"{time.perf_counter() - start:.1f} s ({path});",
+                  explanation_summary(explain_map(frame, settings[plane], exact)),
+                  file=out, flush=True)
     return 0
 
 
@@ -476,6 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out-dir", default=".",
                    help="existing folder of the stores maps_PLANE.parquet (+ .json settings)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--exact-only", action="store_true",
+                   help="only the exact codes of the stores' cells (maps_PLANE_exact.csv)")
     _add_scheduler(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_maps)

@@ -8,6 +8,9 @@ it (commit both).  ``--fidelity ci`` computes the coarse grid of the ci build
 ``FIDELITY=ci``) into ``_build/maps-ci/``.  Every other option is ``saf maps``'s
 (``saf maps --help``), e.g. ``--scheduler tcp://HOST:PORT`` (or ``SAF_SCHEDULER``) to
 run the cells on a dask cluster.
+After each map the exact codes of its cells' own chains (``saf_core.exact_stability_map``
+at the map's beta, eps, x0) go to ``maps_<plane>_exact.csv`` next to its store
+(``saf_core.studies.map_reasons``, issue #18); ``--exact-only`` computes just those.
 Runs are resumable: interrupt and rerun the same command to finish the missing cells.
 Designs are cached on disk (``SAF_CACHE_DIR``), so a rerun after a code change that
 leaves the design module alone only re-simulates.

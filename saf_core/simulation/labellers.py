@@ -1,9 +1,10 @@
 """Labels of simulated end states: which single-mode limit cycle (or locked cycle of a
 near-resonant pair) a run has reached.
 
-Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``0`` = anything
-else (mixed, quasi-periodic, decayed to rest, not settled within the time limit);
-``-1`` = diverged.
+Labels: ``k`` (1-based) = the single-mode limit cycle of mode ``k``; ``-2``
+(:data:`saf_core.simulation.mixed_modes.MIXED`) = steady mixed-mode motion, two or more
+modes at their own frequencies; ``0`` = anything else (decayed to rest, not settled within
+the time limit, not recognised); ``-1`` = diverged.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from ..averaging.axial import axial_amplitudes
 from ..model.forcing import SignForcing
 from ..resonance.flow import ResonantSlowFlow
 from ..resonance.screen import near_resonances
+from .mixed_modes import MIXED, MIXED_SHARE, tip_velocity_shares
 from .simulate import SimulationResult, as_state, modal_amplitudes
 
 #: Default tolerances of the labels (:class:`LimitCycleLabeller`, :func:`label_attractor`):
@@ -85,7 +87,13 @@ class LimitCycleLabeller:
     amplitude is within ``amp_rtol`` of ``A_k*``, every other mode is no larger than
     ``other_factor`` times its forced response to that cycle (:func:`forced_levels`)
     and the dominant angular frequency is within ``freq_rtol`` of ``omega_k``;
-    otherwise 0.
+    otherwise 0.  A state that passes these tests, or one left at 0 whose frequency is
+    that of the mode carrying most of the tip velocity, is labelled
+    :data:`~saf_core.simulation.mixed_modes.MIXED` instead when some other mode carries a
+    free oscillation -- not the response forced by that mode's cycle -- of more than
+    ``mixed_share`` of its tip velocity
+    (:func:`saf_core.simulation.mixed_modes.tip_velocity_shares`, issue #18): on the
+    committed sign map such states had been counted as mode 1.
 
     Its subclass :class:`LockedCycleLabeller` is the default labeller of
     :func:`basin_fractions`.  Any object with the same
@@ -96,11 +104,14 @@ class LimitCycleLabeller:
       angular frequency over the last check interval, NaN when unknown);
     * ``label_run(result) -> int`` for one :class:`~saf_core.simulation.simulate.SimulationResult`.
 
-    Labels are integers from 0 to ``n`` (:func:`basin_fractions` refuses others, naming
-    the labeller): positive ones name attractors (a run stops once the same positive label
-    was found at ``settle_checks`` consecutive checks), ``0`` means "not identified", and
-    ``-1`` is set by the orchestration for diverged runs.  The
-    labeller must be picklable to run on a process pool or a cluster.
+    Labels are integers from 0 to ``n``, or :data:`~saf_core.simulation.mixed_modes.MIXED`
+    (:func:`basin_fractions` refuses others, naming the labeller): positive ones name
+    attractors (a run stops once the same positive label was found at ``settle_checks``
+    consecutive checks), ``0`` means "not identified", ``MIXED`` (``-2``) steady mixed-mode
+    motion (a run stops on it after ``mixed_checks`` consecutive checks,
+    :class:`~saf_core.simulation.basins.BasinSettings`), and ``-1`` is set by the
+    orchestration for diverged runs.  The labeller must be picklable to run on a process
+    pool or a cluster.
 
     Parameters
     ----------
@@ -108,6 +119,9 @@ class LimitCycleLabeller:
     forcing : SignForcing or HeavisideForcing
     amp_rtol, freq_rtol, other_factor : float
         Tolerances of the criteria above (positive).
+    mixed_share : float or None
+        Free tip-velocity share above which a state is mixed
+        (:data:`~saf_core.simulation.mixed_modes.MIXED_SHARE`); None: no mixed label.
 
     Examples
     --------
@@ -124,11 +138,15 @@ class LimitCycleLabeller:
     amp_rtol: float = AMP_RTOL
     freq_rtol: float = FREQ_RTOL
     other_factor: float = OTHER_FACTOR
+    mixed_share: float | None = MIXED_SHARE
 
     def __post_init__(self):
         check_chain_forcing(self.chain, self.forcing)
         for name in ("amp_rtol", "freq_rtol", "other_factor"):
             object.__setattr__(self, name, as_positive_scalar(getattr(self, name), name))
+        if self.mixed_share is not None:
+            object.__setattr__(self, "mixed_share",
+                               as_positive_scalar(self.mixed_share, "mixed_share"))
         A_star = axial_amplitudes(self.chain, self.forcing)
         object.__setattr__(self, "_A_star", A_star)
         object.__setattr__(self, "_levels", forced_levels(self.chain, self.forcing, A_star))
@@ -160,9 +178,37 @@ class LimitCycleLabeller:
                 raise ValueError(f"`frequency` must have shape ({xs.shape[0]},) (one per state), "
                                  f"got {freq.shape}")
             freq = np.broadcast_to(freq, (xs.shape[0],))
-        A = modal_amplitudes((xs.T, vs.T), self.chain).T
-        return labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
-                            self.amp_rtol, self.freq_rtol, self.other_factor)
+        y, yd = (c.T for c in self.chain.to_modal(xs.T, vs.T))
+        A = np.hypot(y, yd / self.chain.omega)
+        labels = labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
+                              self.amp_rtol, self.freq_rtol, self.other_factor)
+        single = labels > 0
+        labels = self._locked_labels(A, labels)
+        return self._mixed_labels(y, yd, A, freq, labels, single)
+
+    def _locked_labels(self, A, labels):
+        """Labels of states the single-mode criteria leave at 0 (none here)."""
+        return labels
+
+    def _mixed_labels(self, y, yd, A, freq, labels, single):
+        """:data:`MIXED` for states on a mode's cycle by the single-mode criteria
+        (``single``), or left at 0 with the frequency of the mode carrying most of the
+        tip velocity, whose other modes carry a free share above ``mixed_share``
+        (:func:`saf_core.simulation.mixed_modes.tip_velocity_shares`)."""
+        if self.mixed_share is None:
+            return labels
+        w = self.chain.omega
+        dominant = np.argmax(A * w * np.abs(self.chain.tip), axis=1)
+        with np.errstate(invalid="ignore"):
+            on_freq = np.abs(freq / w[dominant] - 1) <= self.freq_rtol
+        mode = np.where(single, labels, dominant + 1)
+        candidate = single | ((labels == 0) & on_freq & np.isfinite(self._A_star[dominant]))
+        labels = labels.copy()
+        for k in np.unique(mode[candidate]):
+            idx = np.flatnonzero(candidate & (mode == k))
+            shares = tip_velocity_shares(self.chain, self.forcing, y[idx], yd[idx], k, freq[idx])
+            labels[idx[shares > self.mixed_share]] = MIXED
+        return labels
 
     def label_run(self, result: SimulationResult) -> int:
         """Label of a run's final state, with the frequency from its switches in the last
@@ -221,16 +267,11 @@ class LockedCycleLabeller(LimitCycleLabeller):
             locked.extend(s for s in flow.locked_points() if s.stable)
         object.__setattr__(self, "locked_states", tuple(locked))
 
-    def label_states(self, x, v, frequency=None) -> np.ndarray:
-        """Labels of the states ``(x[i], v[i])``: those of :meth:`LimitCycleLabeller.label_states`,
-        then a state left at 0 gets the dominant mode of a stable locked state it lies on."""
-        labels = np.asarray(super().label_states(x, v, frequency)).copy()
+    def _locked_labels(self, A, labels):
         if not self.locked_states or not np.any(labels == 0):
             return labels
+        labels = labels.copy()
         n = self.chain.n
-        xs = as_state(x, n, "x", batch=True)
-        vs = as_state(v, n, "v", batch=True)
-        A = modal_amplitudes((xs.T, vs.T), self.chain).T
         for state in self.locked_states:
             pair = [m - 1 for m in state.modes]
             dom = state.dominant - 1
@@ -246,7 +287,8 @@ class LockedCycleLabeller(LimitCycleLabeller):
 
 def label_attractor(chain: Chain, forcing, x, v=None, frequency=None, *,
                     amp_rtol: float = AMP_RTOL, freq_rtol: float = FREQ_RTOL,
-                    other_factor: float = OTHER_FACTOR):
+                    other_factor: float = OTHER_FACTOR,
+                    mixed_share: float | None = MIXED_SHARE):
     """Label end states by the single-mode limit cycle they sit on (:class:`LimitCycleLabeller`).
 
     Parameters
@@ -259,7 +301,7 @@ def label_attractor(chain: Chain, forcing, x, v=None, frequency=None, *,
     frequency : float or array_like, optional
         Dominant angular frequency of each state (when ``x`` is an array); NaN or
         missing fails the frequency test.
-    amp_rtol, freq_rtol, other_factor : float
+    amp_rtol, freq_rtol, other_factor, mixed_share : float
         Tolerances, see :class:`LimitCycleLabeller`.
 
     Returns
@@ -274,7 +316,7 @@ def label_attractor(chain: Chain, forcing, x, v=None, frequency=None, *,
     >>> int(saf.label_attractor(ch, saf.SignForcing(0.01), res))
     1
     """
-    labeller = LimitCycleLabeller(chain, forcing, amp_rtol, freq_rtol, other_factor)
+    labeller = LimitCycleLabeller(chain, forcing, amp_rtol, freq_rtol, other_factor, mixed_share)
     if isinstance(x, SimulationResult):
         return labeller.label_run(x)
     if v is None:
@@ -302,9 +344,9 @@ def checked_labels(labeller, raw, n_states: int, n_modes: int) -> np.ndarray:
     if labels.shape != (n_states,):
         size = labels.size if labels.ndim == 1 else f"shape {labels.shape}"
         raise ValueError(f"{who} returned {size} labels for {n_states} states")
-    bad = labels[(labels < 0) | (labels > n_modes)]
+    bad = labels[((labels < 0) & (labels != MIXED)) | (labels > n_modes)]
     if bad.size:
         raise ValueError(f"{who} returned label {int(bad[0])}: labels must lie in 0..{n_modes} "
-                         "(0 = not identified, k = mode k; -1 marks divergence and is set by "
-                         "basin_fractions)")
+                         f"or be {MIXED} (0 = not identified, k = mode k, {MIXED} = steady "
+                         "mixed-mode motion; -1 marks divergence and is set by basin_fractions)")
     return labels.astype(np.int64)
