@@ -39,7 +39,7 @@ from . import floquet, relay, shooting
 from .flow import Flow
 from .orbit import NoOrbitError, PeriodicOrbit, build_orbit, check_mode, check_segments, periodic_orbit
 
-#: Largest change of the leading |mu| accepted in one continuation step.
+#: Largest change of the leading ``|mu|`` accepted in one continuation step.
 MAX_MULTIPLIER_JUMP = 0.05
 #: Default tolerance (absolute, in the parameter) of located stability changes.
 THRESHOLD_TOL = 1e-8
@@ -103,7 +103,7 @@ class OrbitBranch:
         return np.array([o.max_multiplier for o in self.orbits])
 
     def to_frame(self):
-        """One row per point: parameter, period, switches, stable, leading |mu|, kind."""
+        """One row per point: parameter, period, switches, stable, leading ``|mu|``, kind."""
         import pandas as pd
 
         return pd.DataFrame({
