@@ -41,8 +41,20 @@ class ResourceCollector(HTMLParser):
                 continue
             if tag == "link" and attrs.get("rel") in ("canonical",):
                 continue
-            for part in value.split(",") if name == "srcset" else [value]:
-                self.resources.append((tag, name, part.strip().split(" ")[0]))
+            for url in srcset_urls(value) if name == "srcset" else [value.strip()]:
+                self.resources.append((tag, name, url))
+
+
+def srcset_urls(value: str) -> list[str]:
+    """The URLs of a ``srcset`` attribute, as the HTML standard splits it: a URL is a run
+    of non-blank characters (a data URI keeps its comma), a candidate ends at a comma that
+    closes a URL or a descriptor."""
+    urls, want_url = [], True
+    for token in value.split():
+        if want_url:
+            urls.append(token.rstrip(","))
+        want_url = token.endswith(",")
+    return urls
 
 
 def built_pages(html_root: Path) -> list[Path]:
@@ -79,6 +91,12 @@ def test_no_external_resources_in_pages(html_root):
         offenders += [(str(page.relative_to(html_root)), tag, url)
                       for tag, _, url in parser.resources if is_external(url)]
     assert offenders == []
+
+
+def test_srcset_urls_keep_data_uris_whole():
+    assert srcset_urls("data:image/png;base64,AAAA") == ["data:image/png;base64,AAAA"]
+    assert srcset_urls("a.png 1x, b.png 2x") == ["a.png", "b.png"]
+    assert srcset_urls("a.png, data:image/png;base64,BB 2x") == ["a.png", "data:image/png;base64,BB"]
 
 
 def test_local_resources_exist(html_root):
