@@ -716,7 +716,10 @@ def resimulate(frame, settings: MapSettings, n_cells: int, seed: int = 0):
         ch, forcing = build((old[names[0]], old[names[1]]))
         new = study(ch, forcing)
         fcols = [c for c in new if c.startswith("f_")]
-        diff = max(abs(new[c] - old[c]) for c in fcols)
+        # a label the stored row has no column for (a store written before the label
+        # existed, e.g. f_mixed) counted none of its runs: fraction 0
+        diff = max(abs(new[c] - (old[c] if c in old.index and pd.notna(old[c]) else 0.0))
+                   for c in fcols)
         rows.append({names[0]: old[names[0]], names[1]: old[names[1]],
                      "stored": old["modes_reached"], "fresh": new["modes_reached"],
                      "max_fraction_change": diff,
