@@ -447,8 +447,6 @@ def test_slider_frame_text_is_legible(browser, html_root, width, smallest):
     assert found
     assert [w for w, size in found if size is None] == [], "frames without a recorded text size"
     small = [f"{w}: text {size:.1f} CSS px" for w, size in found if size is not None and size < smallest]
-    if small and width == 390:
-        pytest.xfail("slider frames at 390 px are the slider work of issue 19: " + "; ".join(small))
     assert small == []
 
 

@@ -84,24 +84,53 @@ def _draw(k):
 
 def test_frame_slider_precomputes_distinct_frames_and_links_in_browser():
     box = frame_slider([1, 2, 3], _draw, description="k", initial=1)
-    slider, stack = box.children
+    slider, stack, *_ = box.children
     frames = [child.value for child in stack.children]
     assert len(frames) == 3 and len(set(frames)) == 3 and all(f[:4] == b"\x89PNG" for f in frames)
     assert slider.index == stack.selected_index == 1
-    (link,) = box.links
+    link, _phone_link = box.links
     assert link.source == (slider, "index") and link.target == (stack, "selected_index")
     # jslink's model lives in the browser's widget manager (no kernel round trip)
     assert link.get_state()["_model_name"] == "LinkModel"
 
 
 def test_frame_grid_links_every_row():
-    box = frame_grid([1, 2], [3, 4, 5], lambda a, b: _draw(a * b), descriptions=("a", "b"), initial=(1, 2))
+    box = frame_grid([1, 2], [3, 4, 5], lambda a, b: _draw(a * b), descriptions=("a", "b"), initial=(1, 2),
+                     phone=False)
     s1, s2, outer = box.children
     assert outer.selected_index == 1 and all(row.selected_index == 2 for row in outer.children)
     *row_links, outer_link = box.links
     assert outer_link.source == (s1, "index") and outer_link.target == (outer, "selected_index")
     assert [link.target[0] for link in row_links] == list(outer.children)
     assert all(link.source == (s2, "index") for link in row_links)
+
+
+def test_sliders_carry_a_phone_stack_shown_only_on_phones():
+    from PIL import Image
+
+    from saf_core.book.figures import PHONE_MAX_VIEWPORT, PHONE_WIDTH_IN
+    from saf_core.book.widgets import FRAME_DPI, PHONE_CLASS, WIDE_CLASS
+
+    def wide(k):
+        fig, axes = plt.subplots(1, 2, figsize=(7.5, 3))
+        for ax in axes:
+            ax.plot([0, 1], [0, k])
+        return fig
+
+    box = frame_slider([1, 2, 3], wide, initial=1)
+    slider, stack, phone_stack, style = box.children
+    assert WIDE_CLASS in stack._dom_classes and PHONE_CLASS in phone_stack._dom_classes
+    assert f"max-width: {PHONE_MAX_VIEWPORT}px" in style.value and style.layout.display == "none"
+    assert stack.selected_index == phone_stack.selected_index == 1
+    assert [link.target[0] for link in box.links] == [stack, phone_stack]
+    sizes = {Image.open(io.BytesIO(img.value)).size for img in phone_stack.children}
+    assert len(sizes) == 1 and sizes.pop()[0] == round(PHONE_WIDTH_IN * FRAME_DPI)  # one size, stacked
+    assert box.phone_layout.relaid == 0
+    grid = frame_grid([1, 2], [3, 4], lambda a, b: wide(a * b))
+    s1, s2, outer, phone_outer, style = grid.children
+    assert len(grid.links) == 2 * (2 + 1) and PHONE_CLASS in phone_outer._dom_classes
+    s1.index = 1   # live: the precomputed stacks and their style make way for one image
+    assert len(grid.children) == 3
 
 
 def test_frame_grid_goes_live_on_the_first_move_and_draws_any_grid_value():
@@ -112,7 +141,7 @@ def test_frame_grid_goes_live_on_the_first_move_and_draws_any_grid_value():
         return _draw(a * b)
 
     box = frame_grid([1, 2], [3, 4, 5], draw, descriptions=("a", "b"), fmt="{:.2f}")
-    s1, s2, outer = box.children
+    s1, s2, outer, *_ = box.children
     assert len(drawn) == 6 and not hasattr(box, "live_values")
     s1.index = 1  # the first move: links dropped, sliders refined, the stack replaced
     assert box.children[2] is not outer and box.live_values == (2.0, 3.0)

@@ -29,7 +29,7 @@ def draw(q):
     return fig
 
 box = frame_slider([1.0, 2.0, 3.0], draw, description="q", fmt="{:.2f}", initial=0)
-slider, stack = box.children
+slider, stack, *_ = box.children
 frames = [image.value for image in stack.children]
 print(json.dumps({"model_id": slider.model_id, "calls": len(calls)}))
 """

@@ -157,10 +157,19 @@ class FrameLayout:
     layout (same image size still).  The PNGs carry their smallest text size as
     :func:`figure_png`'s do.
 
+    With ``phone=True`` every frame is first laid out again for a phone
+    (:func:`phone_layout`: panels stacked, :data:`PHONE_WIDTH_IN` wide, text the same
+    size in points), the first with its tight layout and the later ones with the first's
+    subplot parameters, checked as above; a frame with colour bars gets its own full
+    phone layout.  The static sliders show these frames below :data:`PHONE_MAX_VIEWPORT`
+    px (:mod:`saf_core.book.widgets`).
+
     Parameters
     ----------
     dpi : int
         Resolution of the frames.
+    phone : bool
+        Lay every frame out for a phone first.
 
     Attributes
     ----------
@@ -188,8 +197,9 @@ class FrameLayout:
     (True, 0)
     """
 
-    def __init__(self, dpi: int = FIGURE_DPI):
+    def __init__(self, dpi: int = FIGURE_DPI, phone: bool = False):
         self.dpi = dpi
+        self.phone = phone
         self.params = None
         self.relaid = 0
         self._checked = True
@@ -213,14 +223,28 @@ class FrameLayout:
         import matplotlib.pyplot as plt
 
         fig.set_dpi(self.dpi)
-        if self.params is None:
-            self.params = self._tight(fig)
+        bars = self.phone and any(getattr(a, "_colorbar", None) is not None for a in fig.axes)
+        if bars:   # colour bars are placed anew by a full phone layout, every frame
+            phone_layout(fig)
+            self.params = self.params or {}
             canvas = _draw_agg(fig, self.dpi)
-            self._checked = _fits(fig, canvas.get_renderer())
+        elif self.params is None:
+            if self.phone:
+                fits = phone_layout(fig)
+                self.params = {k: getattr(fig.subplotpars, k) for k in SUBPLOT_PARAMS}
+            else:
+                self.params = self._tight(fig)
+            canvas = _draw_agg(fig, self.dpi)
+            self._checked = _fits(fig, canvas.get_renderer()) and (not self.phone or fits)
         elif not self._checked:
-            self._tight(fig)
+            if self.phone:
+                phone_layout(fig)
+            else:
+                self._tight(fig)
             canvas = _draw_agg(fig, self.dpi)
         else:
+            if self.phone:
+                phone_layout(fig, tight=False)
             fig.subplots_adjust(**self.params)
             canvas = _draw_agg(fig, self.dpi)
             if not _fits(fig, canvas.get_renderer()):
@@ -283,7 +307,7 @@ def _take_colorbars(fig):
     return bars
 
 
-def phone_layout(fig) -> bool:
+def phone_layout(fig, tight: bool = True) -> bool:
     """Lay ``fig`` out again for a phone, :data:`PHONE_WIDTH_IN` wide; ``False`` if that
     gives overlapping or clipped text (the figure is then unusable and should be shown
     only in its first layout).
@@ -294,6 +318,10 @@ def phone_layout(fig) -> bool:
     three panels become two columns instead, each former column a row); any other figure is made
     narrower at the same text size.  Either way its text is the same size in points and
     so larger against the figure's width.
+
+    With ``tight=False`` the panels are only moved and the figure resized (no tight
+    layout, no check, ``True`` returned): a :class:`FrameLayout` for phones then gives
+    every later frame the subplot parameters of its first.
 
     Examples
     --------
@@ -338,6 +366,11 @@ def phone_layout(fig) -> bool:
             if all(ax is not c[0] for c in cells):
                 ax.set_visible(False)
         fig.set_size_inches(PHONE_WIDTH_IN, panel * rows + extra)
+        if not tight:
+            for mappable, parents, label, shrink in bars:
+                fig.colorbar(mappable, ax=parents if len(parents) > 1 else parents[0],
+                             label=label, shrink=min(1.0, shrink))
+            return True
         if not constrained:
             import warnings
 
@@ -352,6 +385,8 @@ def phone_layout(fig) -> bool:
         canvas = _draw_agg(fig, FIGURE_DPI)
         return _fits(fig, canvas.get_renderer())
     fig.set_size_inches(PHONE_WIDTH_IN, height * PHONE_WIDTH_IN / width)
+    if not tight:
+        return True
     if not constrained:
         import warnings
 
