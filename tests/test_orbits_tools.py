@@ -118,3 +118,57 @@ def test_branch_through_the_heaviside_designer():
     assert np.allclose(end.q_tilde(0.05), [1.5, 1.3], rtol=1e-9)
     with pytest.raises(ValueError, match="free entry|q_tilde"):
         saf.continue_orbit(ch, forcing, 1, parameter="q_tilde3", to=1.3)
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return sorted({lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"})
+
+
+@pytest.mark.parametrize("call", [
+    lambda: saf.periodic_orbit(THREE, SIGN, 1),
+    lambda: saf.exact_stability_code(THREE, SIGN),
+    lambda: saf.exact_stability_map([1.067], [0.422], chains=[[THREE]]),
+    lambda: saf.continue_orbit(saf.Chain([1.0, 0.05685232], [1.0, 0.28612391], beta=0.03),
+                               SIGN, 1, parameter="beta", to=0.029, n_points=2),
+], ids=["periodic_orbit", "exact_stability_code", "exact_stability_map", "continue_orbit"])
+def test_orbit_code_runs_on_one_blas_thread(call, monkeypatch):
+    """Inside the orbit code every BLAS library is limited to one thread, whatever the
+    caller set (a spy on the segment flow records the limit), and the caller's limit
+    is back afterwards."""
+    from threadpoolctl import threadpool_limits
+    from saf_core.orbits.flow import Flow
+
+    seen = []
+    expm = Flow.expm
+
+    def spy(self, r, t):
+        seen.append(tuple(_blas_threads()))
+        return expm(self, r, t)
+
+    monkeypatch.setattr(Flow, "expm", spy)
+    with threadpool_limits(2, user_api="blas"):
+        call()
+        assert _blas_threads() == [2]
+    assert seen and set(seen) == {(1,)}
+
+
+def test_orbit_is_bitwise_independent_of_the_callers_blas_threads():
+    """The same bits under an outer limit of one or two BLAS threads.  (The orbit code's
+    products are thread-count independent even unpinned at present; this guards the
+    result, the test above guards the pin.)"""
+    from threadpoolctl import threadpool_limits
+
+    def bits(orbit):
+        return [a.tobytes() for a in (orbit.x0, orbit.v0, orbit.switch_times,
+                                      orbit.multipliers, orbit.monodromy)]
+
+    heavi = saf.HeavisideForcing(0.03, 0.03)
+    two = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
+    for chain, forcing in ((THREE, SIGN), (two, heavi)):
+        with threadpool_limits(1, user_api="blas"):
+            one = bits(saf.periodic_orbit(chain, forcing, 1))
+        with threadpool_limits(2, user_api="blas"):
+            two_threads = bits(saf.periodic_orbit(chain, forcing, 1))
+        assert one == two_threads

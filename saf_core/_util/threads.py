@@ -4,7 +4,7 @@ OpenBLAS sums some products in an order that depends on its thread count even fo
 operands: its threaded ``dtpmv`` (triangular packed matrix times vector) splits a 2 x 2
 triangle between two threads, so that the product differs in the last bit from the
 single-threaded one in 52 of 200 random 2 x 2 cases and in 199 of 200 8 x 8 ones
-(scipy 1.17.1's bundled OpenBLAS, 1 thread against 2, measured 2026-12-21).  scipy's
+(scipy 1.17.1's bundled OpenBLAS, 1 thread against 2).  scipy's
 SLSQP keeps its quasi-Newton matrix as a packed triangular factor and calls ``dtpmv`` at
 every step, so its iterates -- and the inverse design's polish, :mod:`saf_core.design` --
 depended on ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` in the last bits, and where a
@@ -18,6 +18,14 @@ honours), so nested and concurrent users share it: it is set when the first ente
 restored when the last leaves.  Meanwhile other threads' BLAS calls run on one thread
 too, which changes their speed, not their results beyond what the thread count already
 changed.
+
+The exact orbit code (:mod:`saf_core.orbits`) runs on one thread for speed as well: its
+BLAS calls are on matrices of size ``2n`` (a few to a few dozen entries a side), where
+OpenBLAS's threads cost more than they save -- on two busy cores one 3-DOF orbit took
+about four times the CPU time with two threads as with one.  Its public functions are
+decorated with ``@single_threaded_blas()``; entering costs about 0.01-0.04 ms (one
+``threadpoolctl`` limit and restore), 1-3 % of one 3-DOF orbit, and only the outermost
+call pays it (nested users share the limit).
 """
 from __future__ import annotations
 
@@ -42,6 +50,9 @@ def _blas_controller():
 @contextmanager
 def single_threaded_blas():
     """Run the block with every loaded BLAS library (numpy's, scipy's) on one thread.
+
+    Used as a context manager, or as a decorator (``@single_threaded_blas()``) that runs
+    each call of the function under the limit.
 
     Examples
     --------

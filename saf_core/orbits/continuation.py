@@ -33,6 +33,7 @@ from scipy import optimize
 
 from ..model.checks import check_chain_forcing
 from .._util.validation import as_finite_scalar, as_int, as_positive_scalar
+from .._util.threads import single_threaded_blas
 from ..model.chain import Chain
 from ..model.forcing import HeavisideForcing, SignForcing
 from . import floquet, relay, shooting
@@ -261,6 +262,7 @@ def _locate_grazing(solver, a, b, tol):
     return a, b
 
 
+@single_threaded_blas()
 def continue_orbit(chain: Chain, forcing, mode: int = 1, *, parameter: str, to: float,
                    n_points: int = DEFAULT_POINTS, max_step: float | None = None,
                    tol: float = THRESHOLD_TOL, design: dict | None = None) -> OrbitBranch:
@@ -359,6 +361,7 @@ def continue_orbit(chain: Chain, forcing, mode: int = 1, *, parameter: str, to: 
                        stopped=stopped)
 
 
+@single_threaded_blas()
 def exact_threshold(chain: Chain, forcing, mode: int = 1, *, parameter: str,
                     bracket=None, to: float | None = None, tol: float = THRESHOLD_TOL,
                     design: dict | None = None) -> StabilityChange:

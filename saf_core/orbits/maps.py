@@ -18,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from .._util.executor import executor_for
+from .._util.threads import single_threaded_blas
 from .._util.validation import as_choice, as_count, as_finite_scalar, as_positive_scalar, as_positive_vector
 from ..model.chain import AveragingValidityWarning, Chain
 from ..model.forcing import HeavisideForcing, SignForcing
@@ -66,6 +67,7 @@ def cell_record(chain, forcing) -> dict:
     return row
 
 
+@single_threaded_blas()
 def _cells(tasks):
     out = []
     for plane, point, chain, beta, forcing, design in tasks:
@@ -80,6 +82,7 @@ def _cells(tasks):
     return out
 
 
+@single_threaded_blas()
 def exact_stability_map(x, y, *, plane: str = "sign", beta: float = 0.02, eps: float | None = None,
                         x0: float = 0.03, chains=None, design: dict | None = None,
                         n_workers: int = 1, executor=None) -> StabilityMap:

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..model.checks import check_chain_forcing
 from .._util.validation import as_int
+from .._util.threads import single_threaded_blas
 from ..averaging.axial import axial_amplitudes
 from ..model.chain import Chain
 from ..model.forcing import SignForcing
@@ -350,6 +351,7 @@ def _nearest(orbits, chain, mode):
     return min(orbits, key=lambda o: abs(np.log(o.period / target)))
 
 
+@single_threaded_blas()
 def periodic_orbit(chain: Chain, forcing, mode: int = 1, *, start=None) -> PeriodicOrbit:
     """The exact limit cycle of mode ``mode`` and its Floquet multipliers.
 
@@ -433,6 +435,7 @@ class PeriodicOrbits:
                                            "grazing_margin", "method"])
 
 
+@single_threaded_blas()
 def periodic_orbits(chain: Chain, forcing) -> PeriodicOrbits:
     """Every admissible orbit per mode: all admissible roots of the relay's half-period
     equation in each mode's window (and their multi-switch refinements), or the
@@ -462,6 +465,7 @@ def periodic_orbits(chain: Chain, forcing) -> PeriodicOrbits:
     return PeriodicOrbits(tuple(orbits), reasons)
 
 
+@single_threaded_blas()
 def exact_stability_code(chain: Chain, forcing) -> str:
     """Table 1's letters from the exact multipliers: per mode ``S`` (its cycle is stable),
     ``U`` (unstable) or ``N`` (:data:`NO_CYCLE`: no admissible cycle near that mode was
