@@ -17,6 +17,8 @@ TWO = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
 #: q = 1.105, omega2/omega1 = 3.22: mode 2 may destabilise mode 1 under Heaviside forcing
 COUPLED = dict(masses=[1, 0.07], stiffnesses=[1, 0.625])
 HEAVI = saf.HeavisideForcing(0.03, 0.03)       # q~ = 1.69, 1.71 on TWO
+#: x0 < 0: the force acts only for x_n > 0.03; q~ = 2.82, 2.84 on TWO (unstable cycles)
+HEAVI_NEG = saf.HeavisideForcing(0.05, -0.03)
 
 
 @pytest.fixture(scope="module")
@@ -46,14 +48,42 @@ def test_sign_orbits_return_after_ten_periods(three):
     assert not orbit.stable and _return_error(orbit)[0] < 1e-8
 
 
-def test_heaviside_orbits_return_after_ten_periods():
+@pytest.mark.parametrize("forcing", [HEAVI, HEAVI_NEG], ids=["x0>0", "x0<0"])
+def test_heaviside_orbits_return_after_ten_periods(forcing):
     for mode in (1, 2):
-        orbit = saf.periodic_orbit(TWO, HEAVI, mode)
+        orbit = saf.periodic_orbit(TWO, forcing, mode)
         assert orbit.method == "shooting" and orbit.n_switches == 2
         err, switches = _return_error(orbit)
         assert err < 1e-8 and switches in (19, 20)
         # on the surface x_n = -x0, entering the region where the force acts
-        assert orbit.x0[-1] == -HEAVI.x0 and orbit.v0[-1] > 0
+        assert orbit.x0[-1] == -forcing.x0 and orbit.v0[-1] > 0
+        # eqs. 13-14: stable for x0 > 0 (1 < q~ < 2, q~_j < 2), unstable for x0 < 0
+        assert orbit.stable == (forcing.x0 > 0)
+
+
+def test_heaviside_x0_negative_strong_forcing_is_continued_in_eps():
+    """At q~_1 = 6.8 the averaged start is too rough for Newton's method; the cycle is
+    continued in eps from q~_1 = 2.5 instead.  It is the cycle the public branch
+    (continue_orbit from eps = 0.08) reaches, and the simulator returns to it."""
+    forcing = saf.HeavisideForcing(0.12, -0.03)
+    orbit = saf.periodic_orbit(TWO, forcing, 1)
+    branch = saf.continue_orbit(TWO, saf.HeavisideForcing(0.08, -0.03), 1,
+                                parameter="eps", to=0.12, n_points=10)
+    end = branch.orbits[-1]
+    assert branch.values[-1] == 0.12 and end.n_switches == orbit.n_switches == 2
+    assert abs(end.period - orbit.period) < 1e-12 * orbit.period
+    assert np.max(np.abs(end.multipliers - orbit.multipliers)) < 1e-9 * orbit.max_multiplier
+    assert not orbit.stable and _return_error(orbit)[0] < 1e-8
+
+
+def test_heaviside_x0_negative_without_cycle_says_why():
+    """For x0 < 0 a cycle needs q~ > 2 (eq. 18); at q~ = 1.69 the rest position attracts."""
+    forcing = saf.HeavisideForcing(0.03, -0.03)
+    with pytest.raises(saf.NoOrbitError, match=r"needs q~ > 2 for x0 < 0.*`start` cannot help"):
+        saf.periodic_orbit(TWO, forcing, 1)
+    assert saf.exact_stability_code(TWO, forcing) == "NN"
+    res = saf.simulate(TWO, forcing, [0.2, 0.3], [0.0, 0.0], (0.0, 2000.0), t_eval=[2000.0])
+    assert np.max(np.abs(res.x)) < 1e-3
 
 
 def _poincare(orbit, z):
@@ -63,7 +93,8 @@ def _poincare(orbit, z):
     return np.concatenate([x[:, 0], v[:, 0]])
 
 
-@pytest.mark.parametrize("forcing", [SIGN, HEAVI], ids=["sign", "heaviside"])
+@pytest.mark.parametrize("forcing", [SIGN, HEAVI, HEAVI_NEG],
+                         ids=["sign", "heaviside", "heaviside x0<0"])
 def test_multipliers_match_finite_differences_of_the_simulator(forcing):
     """The saltation-matrix monodromy against central differences of the simulator's
     return map to the switching surface (an independent computation: event location

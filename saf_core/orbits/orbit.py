@@ -40,6 +40,10 @@ EDGE_FACTOR = 1.5
 RUN_PERIODS = 200
 #: Largest number of switches per period of a refined (multi-switch) relay cycle.
 MAX_SWITCHES = 10
+#: ``x0 < 0``: the continuation in ``eps`` that replaces a failed averaged start begins
+#: at this ``q~_k`` (just above the existence threshold 2) and takes this many steps.
+HOMOTOPY_Q_TILDE = 2.5
+HOMOTOPY_STEPS = 12
 #: A shooting result whose period is off 2 pi/omega_k by more than this is not mode k's.
 PERIOD_RTOL = 0.35
 
@@ -303,6 +307,30 @@ def _relay_orbits(chain, forcing, flow, mode, every=False):
     return found, reasons
 
 
+def _continued_in_eps(chain, forcing, mode):
+    """Mode ``mode``'s two-switch cycle for ``x0 < 0``, continued in ``eps``.
+
+    It starts where the averaged cycle is a good start -- ``q~_k =``
+    :data:`HOMOTOPY_Q_TILDE`, just above the existence threshold ``q~ = 2`` -- and
+    steps ``eps`` geometrically (:data:`HOMOTOPY_STEPS` steps) up to ``forcing.eps``,
+    each shooting started on the last.  Returns ``(states, durations)``; raises
+    :class:`~saf_core.orbits.shooting.ShootingError` if a step fails."""
+    k = mode - 1
+    q = chain.q_tilde(forcing.eps)[k]
+    eps_from = forcing.eps * HOMOTOPY_Q_TILDE / q
+    if not eps_from < forcing.eps:
+        raise shooting.ShootingError(f"q~_{mode} = {q:.6g} is not above {HOMOTOPY_Q_TILDE}")
+    Z = tau = None
+    for eps in np.geomspace(eps_from, forcing.eps, HOMOTOPY_STEPS + 1):
+        step = type(forcing)(float(eps), forcing.x0)
+        flow = Flow.of(chain, step)
+        if Z is None:
+            A = axial_amplitudes(chain, step)[k]
+            Z, tau, _ = shooting.heaviside_start(flow, chain, step, mode, A)
+        Z, tau, _ = shooting.solve(flow, list(Z), list(tau), [1, 0])
+    return list(Z), list(tau)
+
+
 def _heaviside_orbits(chain, forcing, flow, mode, start=None):
     k = mode - 1
     T_guess = 2 * np.pi / chain.omega[k]
@@ -310,8 +338,15 @@ def _heaviside_orbits(chain, forcing, flow, mode, start=None):
         A = axial_amplitudes(chain, forcing)[k]
         if not np.isfinite(A):
             q = chain.q_tilde(forcing.eps)[k]
+            if forcing.x0 > 0:
+                need = "1 < q~ < 2 for x0 > 0"
+                hint = ": pass `start`"
+            else:
+                need = "q~ > 2 for x0 < 0"
+                hint = ("; `start` cannot help: these cycles are unstable (eqs. 13-14), no "
+                        "run settles on one")
             return [], [f"first-order averaging has no mode-{mode} cycle to start from "
-                        f"(q~_{mode} = {q:.6g}; eq. 18 needs 1 < q~ < 2 for x0 > 0): pass `start`"]
+                        f"(q~_{mode} = {q:.6g}; eq. 18 needs {need}){hint}"]
         cand = shooting.heaviside_start(flow, chain, forcing, mode, A)
     else:
         try:
@@ -323,14 +358,25 @@ def _heaviside_orbits(chain, forcing, flow, mode, start=None):
     except shooting.ShootingError as exc:
         if start is not None:
             return [], [f"shooting from the simulated run failed: {exc}"]
-        # the averaged cycle is too rough a start: let the exact flow settle from it
-        try:
-            cand = shooting.start_from_run(flow, chain, forcing, cand[0][0], T_guess,
-                                           periods=RUN_PERIODS)
-            Z, tau, _ = shooting.solve(flow, *cand)
-        except shooting.ShootingError as exc2:
-            return [], [f"shooting from the averaged cycle failed ({exc}), and from a run "
-                        f"started on it too ({exc2})"]
+        if forcing.x0 < 0:
+            # the averaged cycle is unstable (eqs. 13-14 with delta^ < 0): no run settles
+            # on it, but it continues from a weaker forcing where averaging is closer
+            try:
+                Z, tau = _continued_in_eps(chain, forcing, mode)
+            except shooting.ShootingError as exc2:
+                return [], [f"shooting from the averaged cycle failed ({exc}), and along "
+                            f"a continuation in eps from q~_{mode} = {HOMOTOPY_Q_TILDE} too "
+                            f"({exc2})"]
+            cand = (Z, tau, [1, 0])
+        else:
+            # the averaged cycle is too rough a start: let the exact flow settle from it
+            try:
+                cand = shooting.start_from_run(flow, chain, forcing, cand[0][0], T_guess,
+                                               periods=RUN_PERIODS)
+                Z, tau, _ = shooting.solve(flow, *cand)
+            except shooting.ShootingError as exc2:
+                return [], [f"shooting from the averaged cycle failed ({exc}), and from a "
+                            f"run started on it too ({exc2})"]
     cand = (list(Z), list(tau), cand[2])
     period = float(np.sum(tau))
     if abs(period / T_guess - 1) > PERIOD_RTOL:

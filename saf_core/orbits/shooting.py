@@ -74,9 +74,12 @@ def solve(flow, states, taus, regions, *, max_iter: int = MAX_NEWTON):
             tau_new = tau + lam * step[N * d:]
             if np.all(tau_new > 0):
                 Z_new = Z + lam * step[:N * d].reshape(N, d)
-                res_new, ends_new = _residual(flow, Z_new, tau_new, regions, gconst)
-                if np.linalg.norm(res_new) < (1 - 1e-4 * lam) * norm or lam < 1e-3 and \
-                        np.linalg.norm(res_new) < norm:
+                # a long trial duration may overflow the growing modes: an inf/NaN
+                # residual is rejected by the comparison below, and the step halved
+                with np.errstate(over="ignore", invalid="ignore"):
+                    res_new, ends_new = _residual(flow, Z_new, tau_new, regions, gconst)
+                    norm_new = np.linalg.norm(res_new)
+                if norm_new < (1 - 1e-4 * lam) * norm or lam < 1e-3 and norm_new < norm:
                     break
             lam /= 2
         else:
