@@ -18,7 +18,7 @@ from saf_core.simulation.switched import build_switched_system, switched_system
 from saf_core import MapCellStudy, MapSettings, read_map, simulated_map
 from saf_core.studies.simulated_maps import (CI_GRID, DRIFT, SLOW_EFOLDS, _continued,
                                              _label0_reasons, _off_prediction, _probe_ics,
-                                             _still_moving, agreement_summary, cell_centres,
+                                             agreement_summary, cell_centres,
                                              resimulate, resonance_margin, settings_path)
 
 SIGN = saf.SignForcing(0.02)
@@ -108,8 +108,8 @@ def test_continuation_tells_transients_from_settled_states():
                                 **opts)
     on_the_way = np.flatnonzero(early.labels == 0)
     assert on_the_way.size >= 4
-    moving = _still_moving(ch, SIGN, early, on_the_way, short, t_max=2.0)
-    assert moving.sum() > on_the_way.size / 2
+    drift, later = _continued(ch, SIGN, early, on_the_way, short, t_max=2.0)
+    assert ((drift > DRIFT) | (later != 0)).sum() > on_the_way.size / 2
     late = saf.basin_fractions(ch, SIGN, settings=saf.BasinSettings(n_ics=4, seed=1, settle=False),
                                **opts)
     assert (late.labels > 0).all()

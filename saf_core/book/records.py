@@ -351,7 +351,8 @@ def records_frame(directory):
                 difference = _difference(entry["value"], entry["paper"])
             rows.append({"item": entry["item"], "page": page, "quantity": name,
                          "paper_id": entry.get("paper_id", ""),
-                         "paper": _show(entry.get("paper", "")), "computed": _show(entry["value"]),
+                         "paper": format_value(entry.get("paper", "")),
+                         "computed": format_value(entry["value"]),
                          "difference": difference, "agrees": agrees})
     return pd.DataFrame(rows, columns=columns)
 
@@ -387,7 +388,7 @@ def paper_status(records: dict[str, dict], table: dict | None = None):
     rows = []
     for pid, row in table.items():
         found = claims[pid]
-        shown = list(dict.fromkeys(_show(e["value"]) for _, _, e in found))
+        shown = list(dict.fromkeys(format_value(e["value"]) for _, _, e in found))
         verdicts = []
         diffs = []
         for _, _, entry in found:
@@ -406,7 +407,7 @@ def paper_status(records: dict[str, dict], table: dict | None = None):
             agrees = f"{sum(verdicts)} of {len(verdicts)}"
         diffs = [d for d in diffs if d]
         rows.append({"id": pid, "item": row["item"], "name": row["name"],
-                     "stands_in": row["stands_in"], "paper": _show(row["value"]),
+                     "stands_in": row["stands_in"], "paper": format_value(row["value"]),
                      "computed": "; ".join(shown), "difference": max(diffs, key=_magnitude) if diffs else "",
                      "agrees": agrees, "pages": ", ".join(dict.fromkeys(p for p, _, _ in found)),
                      "quantities": ", ".join(n for _, n, _ in found)})
@@ -431,9 +432,17 @@ def _difference(value, paper) -> str:
     return ""
 
 
-def _show(value) -> str:
+def format_value(value) -> str:
+    """A recorded value as the book's tables print it: floats to 6 significant digits,
+    lists element by element, anything else by ``str``.
+
+    Examples
+    --------
+    >>> format_value([2.0247123456, 1, "SSU"])
+    '[2.02471, 1, SSU]'
+    """
     if isinstance(value, float):
         return f"{value:.6g}"
     if isinstance(value, list):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
     return str(value)

@@ -69,9 +69,20 @@ map ``(u, psi) -> (theta_i, theta_j)`` preserves the measure).
 
 A locked state -- a periodic motion with both modes at commensurate frequencies -- is a
 critical point ``dA = 0, dpsi = 0`` with both pair amplitudes non-zero.  Near a mode-``i``
-limit cycle the partner ``j`` is driven by the ``p``-th harmonic of the tip force; its
-amplitude is then about ``2 c_j/(pi sqrt(d_j^2 + Delta^2))`` (1:1, sign), which the
-independent-phase theory sets to zero.
+limit cycle the partner ``j`` is driven by the ``p``-th harmonic of the tip force and
+excites itself through its own share of the switching.  For 1:1 under the sign forcing,
+to first order in ``A_j`` (``A_i ~ A_i*``), ``z = A_j e^{i psi}`` obeys
+``z' = (-d_j + i Delta) z + i q_ij d_j Im z + 2 c_j/pi``, whose rest point is
+
+    A_j e^{i psi} = (2 c_j/pi) (d_j (1 - q_ij) + i Delta) / (Delta^2 + d_j^2 (1 - q_ij)),
+
+i.e. ``tan psi = Delta/(d_j (1 - q_ij))`` and ``A_j = (2 c_j/pi) sqrt(d_j^2 (1 - q_ij)^2
++ Delta^2) / |Delta^2 + d_j^2 (1 - q_ij)|``, with ``q_ij`` of ``Chain.q_matrix`` (eqs. 6-7
+for any pair: chapter 4's ``eq-axial-general``); this is book chapter 8's
+``eq-partner-linear`` and ``eq-partner-locked``.  Without the self-excitation
+term (``q_ij -> 0``) this would be the driven damped oscillator's
+``2 c_j/(pi sqrt(d_j^2 + Delta^2))``, far off for ``q_ij`` near 1 or above.  The
+independent-phase theory sets the partner to zero, accurate only while ``Delta >> d_j``.
 """
 from __future__ import annotations
 

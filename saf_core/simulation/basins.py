@@ -23,9 +23,8 @@ import numpy as np
 from . import kernel as _kernel
 from .._util.executor import executor_for
 from .switched import switched_system
-from .._util.validation import as_count as _as_count
-from .._util.validation import (as_bool, as_choice, as_int, as_positive_scalar, as_scalar_in,
-                          as_seed)
+from .._util.validation import (as_bool, as_choice, as_count, as_int, as_positive_scalar,
+                                as_scalar_in, as_seed)
 from ..model.checks import check_chain_forcing
 from ..model.chain import Chain
 from ..averaging.axial import axial_amplitudes
@@ -216,10 +215,10 @@ class BasinSettings:
                                                        closed="right"))
         object.__setattr__(self, "window", as_positive_scalar(self.window, "window"))
         object.__setattr__(self, "settle", as_bool(self.settle, "settle"))
-        object.__setattr__(self, "settle_checks", _as_count(self.settle_checks, "settle_checks"))
-        object.__setattr__(self, "mixed_checks", _as_count(self.mixed_checks, "mixed_checks"))
+        object.__setattr__(self, "settle_checks", as_count(self.settle_checks, "settle_checks"))
+        object.__setattr__(self, "mixed_checks", as_count(self.mixed_checks, "mixed_checks"))
         if self.max_switches is not None:
-            object.__setattr__(self, "max_switches", _as_count(self.max_switches, "max_switches"))
+            object.__setattr__(self, "max_switches", as_count(self.max_switches, "max_switches"))
         if self.window > self.t_max:
             raise ValueError("`window` must not exceed `t_max`")
 

@@ -20,7 +20,8 @@ from ..model.forcing import SignForcing
 from ..resonance.flow import ResonantSlowFlow
 from ..resonance.screen import near_resonances
 from .mixed_modes import MIXED, MIXED_SHARE, tip_velocity_shares
-from .simulate import SimulationResult, as_state, modal_amplitudes
+from .simulate import (SimulationResult, amplitudes_and_modal_coordinates, as_state,
+                       modal_amplitudes)
 
 #: Default tolerances of the labels (:class:`LimitCycleLabeller`, :func:`label_attractor`):
 #: a cycle's modal amplitude within ``AMP_RTOL`` of ``A_k*``, its dominant frequency within
@@ -178,8 +179,7 @@ class LimitCycleLabeller:
                 raise ValueError(f"`frequency` must have shape ({xs.shape[0]},) (one per state), "
                                  f"got {freq.shape}")
             freq = np.broadcast_to(freq, (xs.shape[0],))
-        y, yd = (c.T for c in self.chain.to_modal(xs.T, vs.T))
-        A = np.hypot(y, yd / self.chain.omega)
+        A, y, yd = (c.T for c in amplitudes_and_modal_coordinates(self.chain, xs.T, vs.T))
         labels = labels_from(A, freq, self._A_star, self._levels, self.chain.omega,
                               self.amp_rtol, self.freq_rtol, self.other_factor)
         single = labels > 0

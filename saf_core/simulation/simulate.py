@@ -345,6 +345,24 @@ def modal_amplitudes(res, chain: Chain) -> np.ndarray:
     if x.shape != v.shape or x.ndim == 0 or x.shape[0] != chain.n:
         raise ValueError(f"`res` must hold x and v of shape ({chain.n}, ...) for this chain, "
                          f"got {x.shape} and {v.shape}")
+    return amplitudes_and_modal_coordinates(chain, x, v)[0]
+
+
+def amplitudes_and_modal_coordinates(chain: Chain, x, v):
+    """``(A, y, ydot)``: the modal amplitudes of :func:`modal_amplitudes` with the modal
+    coordinates ``y = Phi^T M x``, ``ydot = Phi^T M v`` (eq. 2) they come from, for
+    callers that need both (the mixed-mode share of a labeller); ``x, v`` of shape
+    ``(n, ...)``, already checked.
+
+    Examples
+    --------
+    >>> import numpy as np, saf_core as saf
+    >>> ch = saf.Chain(masses=[1, 0.05], stiffnesses=[1, 0.79], beta=0.02)
+    >>> x, v = ch.from_modal([0.0, 0.0], [0.0, 0.2])
+    >>> A, y, yd = amplitudes_and_modal_coordinates(ch, x, v)
+    >>> bool(np.isclose(A[1], 0.2 / ch.omega[1])), bool(np.isclose(yd[1], 0.2))
+    (True, True)
+    """
     y, yd = chain.to_modal(x, v)
     w = chain.omega.reshape((-1,) + (1,) * (np.ndim(y) - 1))
-    return np.sqrt(y**2 + (yd / w) ** 2)
+    return np.sqrt(y**2 + (yd / w) ** 2), y, yd

@@ -188,14 +188,6 @@ def _continued(ch: Chain, forcing, bf, idx, options: dict, t_max: float):
     return drift, longer.labels
 
 
-def _still_moving(ch: Chain, forcing, bf, idx, options: dict, t_max: float) -> np.ndarray:
-    """Per run ``idx`` of ``bf`` (labelled 0 at the time limit ``t_max``): True when,
-    continued for ``CONTINUE t_max`` (:func:`_continued`), it gets a label (a cycle,
-    or diverged) or some modal amplitude moves by more than ``DRIFT``."""
-    drift, labels = _continued(ch, forcing, bf, idx, options, t_max)
-    return (drift > DRIFT) | (labels != 0)
-
-
 def _label0_reasons(ch, forcing, bf, off, options, settings, limit, locked) -> set:
     """Reasons for the runs of ``bf`` labelled 0 or -1 (``off`` from :func:`_off_prediction`),
     from at most ``limit`` continued runs of each kind."""
