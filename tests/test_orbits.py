@@ -2,7 +2,7 @@
 differences of its Poincare map, the averaged predictions as beta -> 0 (Tables 1, 3)."""
 import numpy as np
 import pytest
-from scipy import optimize
+from scipy import integrate, optimize
 
 import saf_core as saf
 from saf_core.simulation.switched import switched_system
@@ -19,6 +19,9 @@ COUPLED = dict(masses=[1, 0.07], stiffnesses=[1, 0.625])
 HEAVI = saf.HeavisideForcing(0.03, 0.03)       # q~ = 1.69, 1.71 on TWO
 #: x0 < 0: the force acts only for x_n > 0.03; q~ = 2.82, 2.84 on TWO (unstable cycles)
 HEAVI_NEG = saf.HeavisideForcing(0.05, -0.03)
+#: omega2/omega1 = 5.01, q = 3.67, beta = 0.0005: the fifth harmonic of the mode-1 relay
+#: cycle drives mode 2 so hard that the tip velocity changes sign six times per period
+SIX_SWITCH = saf.Chain([1.0, 0.01], [1.0, 0.24585104836497518], beta=0.0005)
 
 
 @pytest.fixture(scope="module")
@@ -140,6 +143,59 @@ def test_shooting_with_more_switches_and_monodromy_composition():
     assert np.allclose(tau, list(tau2) * 2, rtol=1e-12)
     M4 = floquet.monodromy(flow, list(Z), list(tau), [1, 0, 1, 0])
     assert np.allclose(M4, orbit.monodromy @ orbit.monodromy, atol=1e-10)
+
+
+def _relay_switches_by_solve_ivp(chain, eps, z0, n_switches):
+    """Integrate ``M x'' + beta K x' + K x = eps sign(v_n) e_n`` (built from the chain's
+    M and K, not from the orbit code's flows) with scipy's DOP853 from ``z0`` on
+    ``v_n = 0`` into ``v_n > 0``, one segment per relay sign, each ended by the located
+    zero of ``v_n``; returns the switch times and states."""
+    n = chain.n
+    Minv = np.linalg.inv(chain.M)
+    K = chain.K
+    scale = np.max(np.abs(z0))
+
+    def rhs(t, z, u):
+        x, v = z[:n], z[n:]
+        force = np.zeros(n)
+        force[-1] = u
+        return np.concatenate([v, Minv @ (force - chain.beta * K @ v - K @ x)])
+
+    t, z, u = 0.0, np.array(z0, float), eps
+    times, states = [], []
+    for _ in range(n_switches):
+        def tip_velocity(t, z, u):
+            return z[-1]
+        tip_velocity.terminal = True
+        tip_velocity.direction = -1.0 if u > 0 else 1.0    # leaving the region of u
+        sol = integrate.solve_ivp(rhs, (t, t + 100.0), z, method="DOP853", args=(u,),
+                                  events=tip_velocity, rtol=1e-12, atol=1e-15 * scale)
+        assert sol.status == 1, "no switch located"
+        t, z = sol.t_events[0][0], sol.y_events[0][0].copy()
+        z[-1] = 0.0
+        times.append(t)
+        states.append(z)
+        u = -u
+    return np.array(times), np.array(states)
+
+
+def test_six_switch_relay_cycle_against_solve_ivp():
+    """A relay cycle with more than two switches per period, found by periodic_orbit
+    (the two-switch candidate's extra crossings refined by shooting), checked by a tight
+    solve_ivp with located switches: same switch times, and back at the start after one
+    period to 1e-8.  (None of the 900 designed chains of the committed sign map, nor
+    150 random 3- and 4-DOF chains at beta = 0.02, has such a cycle: they need an odd
+    harmonic of the cycle close to another mode with a large tip share.)"""
+    orbit = saf.periodic_orbit(SIX_SWITCH, SIGN, 1)
+    assert orbit.n_switches == 6 > 2 and orbit.method == "shooting"
+    assert not orbit.grazing and orbit.grazing_margin > 0.05
+    z0 = _state(orbit)
+    times, states = _relay_switches_by_solve_ivp(SIX_SWITCH, SIGN.eps, z0, orbit.n_switches)
+    assert abs(times[-1] - orbit.period) < 1e-8 * orbit.period
+    assert np.max(np.abs(times[:-1] - orbit.switch_times[1:])) < 1e-8 * orbit.period
+    assert np.linalg.norm(states[-1] - z0) < 1e-8 * np.linalg.norm(z0)
+    # and the code's own switch states, one by one
+    assert np.max(np.abs(states[:-1] - orbit._states[1:])) < 1e-8 * np.max(np.abs(z0))
 
 
 def test_relay_homogeneity():

@@ -3,6 +3,7 @@ of an exact threshold, and what happens beyond it (the torus question of issue #
 import numpy as np
 
 import saf_core as saf
+from test_orbits import SIX_SWITCH  # tests/test_orbits.py
 
 SIGN = saf.SignForcing(0.02)
 #: design_for_q([2.0247], beta) (same chain for every beta): exact threshold beta* = 0.0200
@@ -13,7 +14,8 @@ BEYOND = dict(masses=[1.0, 0.056716384048753565], stiffnesses=[1.0, 0.2855300748
 
 def _section_deviation(orbit, periods, kick=1e-4, modes=(1,)):
     """Relative distance from the orbit's start at every return to its section, for a
-    run started on the orbit with mode 2 displaced by ``kick`` of its A2*."""
+    run started on the orbit with the modes ``modes`` (0-based) displaced by ``kick`` of
+    their A*."""
     ch, f = orbit.chain, orbit.forcing
     y, yd = ch.to_modal(orbit.x0, orbit.v0)
     y = y.copy()
@@ -22,10 +24,12 @@ def _section_deviation(orbit, periods, kick=1e-4, modes=(1,)):
     x, v = ch.from_modal(y, yd)
     res = saf.simulate(ch, f, x, v, (0.0, periods * orbit.period))
     z0 = np.concatenate([orbit.x0, orbit.v0])
-    # the returns: every second switch (those into v_n > 0, near z0, not -z0)
+    # the returns: every N-th switch (N switches per period), the offset that passes
+    # near z0 (not one of the orbit's other switch states)
     best = None
-    for parity in (0, 1):
-        X, V = res.state_at(res.t_switch[parity::2])
+    N = orbit.n_switches
+    for offset in range(N):
+        X, V = res.state_at(res.t_switch[offset::N])
         d = np.linalg.norm(np.vstack([X, V]).T - z0, axis=1) / np.linalg.norm(z0)
         if best is None or np.median(d) < np.median(best):
             best = d
@@ -140,3 +144,15 @@ def test_combination_resonance_tongue_gives_birth_to_a_stable_torus():
         assert fourth < 0.1 and abs(third / fourth - 1) < 0.05     # saturated, not leaving
         sizes.append(fourth)      # the invariant circle's size on the section
     assert abs(sizes[1] / sizes[0] / np.sqrt(8) - 1) < 0.25         # the square-root law
+
+
+def test_six_switch_relay_cycle_leaves_at_its_multipliers_rate():
+    """The six-switch mode-1 cycle of tests/test_orbits.py (fifth harmonic on mode 2) is
+    unstable (|mu| = 2.69): a run started on it with mode 2 displaced by 1e-9 of its
+    A2* departs at the rate log max|mu| per period until the deviation is of order one."""
+    orbit = saf.periodic_orbit(SIX_SWITCH, SIGN, 1)
+    assert orbit.n_switches == 6 and not orbit.stable
+    d, _ = _section_deviation(orbit, 30, kick=1e-9)
+    growing = d[: int(np.argmax(d > 1e-2))]
+    assert growing.size >= 8 and d.max() > 0.1
+    assert abs(_rate(growing[2:]) / np.log(orbit.max_multiplier) - 1) < 0.1
