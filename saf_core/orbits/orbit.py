@@ -409,7 +409,16 @@ def periodic_orbit(chain: Chain, forcing, mode: int = 1, *, start=None) -> Perio
         1-based mode whose single-mode cycle (eqs. 6-7, eq. 18) is continued.
     start : array_like (2n,), optional
         Heaviside forcing: a state ``(x, v)`` to simulate from; the last period of the
-        run starts the shooting (instead of the averaged cycle).
+        run starts the shooting (instead of the averaged cycle).  Only a stable cycle
+        can be found this way.
+
+    Notes
+    -----
+    Heaviside forcing with ``x0 < 0`` (the force acts only for ``x_n > |x0|``): by
+    eq. 18 a mode-``k`` cycle needs ``q~_k > 2`` and is then unstable (eqs. 13-14).
+    Where the averaged cycle is too rough a start for Newton's method (strong forcing,
+    ``q~_k`` well above 2) the cycle is continued in ``eps`` from ``q~_k =``
+    :data:`HOMOTOPY_Q_TILDE`.
 
     Returns
     -------
