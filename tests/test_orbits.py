@@ -198,6 +198,19 @@ def test_six_switch_relay_cycle_against_solve_ivp():
     assert np.max(np.abs(states[:-1] - orbit._states[1:])) < 1e-8 * np.max(np.abs(z0))
 
 
+@pytest.mark.xfail(strict=True, raises=saf.NoOrbitError,
+                   reason="known miss: the six-switch cycle's durations are far from the "
+                   "two-switch candidate's crossings, and shooting from them does not "
+                   "converge at beta = 0.0007 (it does at 0.0005)")
+def test_six_switch_cycle_found_from_scratch_where_the_branch_reaches_it():
+    """Continued in beta from 0.0005, the six-switch cycle lives on to 0.0008 with a
+    grazing margin near 0.1; periodic_orbit from scratch should find it at 0.0007."""
+    branch = saf.continue_orbit(SIX_SWITCH, SIGN, 1, parameter="beta", to=0.0007, n_points=4)
+    assert branch.values[-1] == 0.0007 and branch.orbits[-1].n_switches == 6
+    at = saf.Chain(SIX_SWITCH.masses, SIX_SWITCH.stiffnesses, beta=0.0007)
+    assert saf.periodic_orbit(at, SIGN, 1).n_switches == 6
+
+
 def test_relay_homogeneity():
     """x -> eps x removes eps: periods and multipliers do not depend on it."""
     a = saf.periodic_orbit(TWO, saf.SignForcing(0.02), 1)

@@ -152,6 +152,7 @@ def test_six_switch_relay_cycle_leaves_at_its_multipliers_rate():
     A2* departs at the rate log max|mu| per period until the deviation is of order one."""
     orbit = saf.periodic_orbit(SIX_SWITCH, SIGN, 1)
     assert orbit.n_switches == 6 and not orbit.stable
+    assert saf.exact_stability_code(SIX_SWITCH, SIGN)[0] == "U"
     d, _ = _section_deviation(orbit, 30, kick=1e-9)
     growing = d[: int(np.argmax(d > 1e-2))]
     assert growing.size >= 8 and d.max() > 0.1
