@@ -16,6 +16,11 @@ Rows (``python -m benchmarks bench_simulate``):
   (no early stop), on this machine's cores; baseline: the event-restart solve_ivp
   cost per unit of simulated time, measured on two short runs and extrapolated.
   Goal: the whole study in under 5 s.
+* chapter 7's early stop: a 4-DOF chain of that chapter (UUSS, runs linger on its
+  slowly unstable mode-1 cycle), 100 ICs, early stop only on the modes whose exact cycle
+  is stable (``BasinSettings.settle_modes``) against every run to the time limit (the
+  baseline), CPU time, median of 3 runs; the note counts the labels that differ from
+  the full-length ones under this rule and under the plain early stop.
 * sweep scaling: the same 4-point basin sweep (300 ICs per point, 40 decay times)
   with 1 and 2 worker processes, ``ROUNDS`` rounds; the row gives the median ratio and
   its range.  Goal: >= 1.7x.  A control row measures the same 2-vs-1 ratio for a plain
@@ -172,6 +177,32 @@ def _basin_row():
               "goal < 5 s"))
 
 
+def _early_stop_row():
+    # the chain of tests/test_basins.py's early-stop test (chapter 7's fourth 4-DOF chain)
+    chain = saf.Chain([1.0, 3.8390768812910134, 1.3735572741900808, 0.030344938790450894],
+                      [1.0, 1.5968268787034579, 2.315399785135123, 0.0901722390996996],
+                      beta=0.02)
+    F = saf.SignForcing(0.02)
+    exact = saf.exact_stability_code(chain, F)
+    stable = [k + 1 for k, c in enumerate(exact) if c == "S"]
+    ways = {"full": {"settle": False}, "plain": {}, "gated": {"settle_modes": stable}}
+    cpu, labels = {w: [] for w in ways}, {}
+    for _ in range(3):
+        for way, options in ways.items():
+            t0 = time.process_time()
+            settings = saf.BasinSettings(n_ics=100, seed=4, **options)
+            labels[way] = saf.basin_fractions(chain, F, settings, progress=False,
+                                              n_workers=1).labels
+            cpu[way].append(time.process_time() - t0)
+    gated, full = float(np.median(cpu["gated"])), float(np.median(cpu["full"]))
+    differ = {w: int(np.sum(labels[w] != labels["full"])) for w in ("plain", "gated")}
+    return row("basin study, early stop on exact-stable modes", gated, baseline=full, runs=3,
+               spread=[min(cpu["gated"]), max(cpu["gated"])],
+               note=(f"CPU; 4-DOF chain {exact} (exact), 100 ICs; baseline every run to 40 "
+                     f"decay times; labels differing from full length: {differ['gated']} "
+                     f"(plain early stop: {differ['plain']}, {np.median(cpu['plain']):.2f} s)"))
+
+
 def _burn(n):
     acc = 0
     for i in range(n):
@@ -229,6 +260,7 @@ def run():
     rows = _trajectory_rows()
     rows.append(_jit_row())
     rows.append(_basin_row())
+    rows.append(_early_stop_row())
     rows += _scaling_rows()
     return rows
 

@@ -241,6 +241,45 @@ def test_process_pool_and_threads_agree_and_settling_only_saves_time():
     assert np.all(base.t_final < full.t_final) and base.settled.all()
 
 
+# A 4-DOF chain of chapter 7 (design_for_q for its random targets, screen off), UUSS
+# by averaging and by its exact cycles: runs linger on the slowly unstable mode-1 cycle.
+LINGERING = saf.Chain([1.0, 3.8390768812910134, 1.3735572741900808, 0.030344938790450894],
+                      [1.0, 1.5968268787034579, 2.315399785135123, 0.0901722390996996],
+                      beta=0.02)
+
+
+def test_early_stop_on_exact_stable_modes_keeps_the_full_length_labels():
+    """The plain early stop counts some runs on the unstable mode-1 cycle that they leave
+    later; stopping early only on the modes whose exact cycle is stable gives every run
+    the label it has at the time limit, and stops the runs on those modes early."""
+    F = saf.SignForcing(EPS)
+    exact = saf.exact_stability_code(LINGERING, F)
+    stable = [k + 1 for k, c in enumerate(exact) if c == "S"]
+    assert exact[0] == "U" and stable
+    run = dict(n_ics=40, seed=4)
+    full = saf.basin_fractions(LINGERING, F, saf.BasinSettings(**run, settle=False),
+                               progress=False, n_workers=1)
+    plain = saf.basin_fractions(LINGERING, F, saf.BasinSettings(**run), progress=False,
+                                n_workers=1)
+    gated = saf.basin_fractions(LINGERING, F, saf.BasinSettings(**run, settle_modes=stable),
+                                progress=False, n_workers=1)
+    moved = plain.labels != full.labels
+    assert moved.any() and set(plain.labels[moved]) == {1}
+    np.testing.assert_array_equal(gated.labels, full.labels)
+    assert np.all(np.isin(gated.labels[gated.settled], stable))
+    assert gated.settled.any() and np.all(gated.t_final[~gated.settled] == full.t_final[0])
+    # no early stop at all when no mode may stop
+    none = saf.basin_fractions(LINGERING, F, saf.BasinSettings(**run, settle_modes=[]),
+                               progress=False, n_workers=1)
+    assert not none.settled.any()
+
+
+@pytest.mark.parametrize("value", ["12", 2])
+def test_settle_modes_must_be_a_sequence(value):
+    with pytest.raises(TypeError, match="`settle_modes`"):
+        saf.BasinSettings(settle_modes=value)
+
+
 # -- Heaviside: Fig. 8(a)-(c) and Fig. 10 ---------------------------------------------
 @pytest.mark.parametrize("q2, q4", [(1.66, 1.23), (1.55, 1.55), (1.23, 1.77)])
 def test_heaviside_four_dof_lands_only_in_modes_two_and_four(q2, q4):
@@ -309,6 +348,8 @@ RUN_KEYS = {f.name for f in dataclasses.fields(saf.BasinSettings)}
     (dict(window=50.0), "`window`"), (dict(settle_checks=0), "`settle_checks`"),
     (dict(executor="pool"), "`executor`"), (dict(ics=np.zeros((3, 3))), "`ics`"),
     (dict(n_workers=0), "`n_workers`"), (dict(forcing=None), "`forcing`"),
+    (dict(settle_modes=[0]), "`settle_modes`"), (dict(settle_modes=[2, 2]), "`settle_modes`"),
+    (dict(settle_modes=[1, 4]), "`settle_modes`"), (dict(settle_modes=[1.5]), "`settle_modes`"),
 ])
 def test_basin_bad_input(kwargs, match):
     args = dict(chain=chain_for_q((0.1, 0.1)), forcing=saf.SignForcing(EPS), progress=False)

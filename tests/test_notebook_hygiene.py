@@ -11,7 +11,10 @@ On every page:
 * no visible cell carries regression bookkeeping: ``record(...)`` with a kind, a
   tolerance or a standard error belongs in a removed cell;
 * no visible cell ends in an expression whose value is noise on the page (a bare
-  ``record(...)``, a comparison, a boolean expression).
+  ``record(...)``, a comparison, a boolean expression);
+* no visible cell picks a value by fidelity (``{...}[FIDELITY]``): the reader would see
+  the quick preview's grids beside the paper's; study sizes come from
+  ``saf_core.book.study_sizes``.
 
 The notebooks' ``parameters`` cell is removed by the build (``tools/build_book.py``) and is
 exempt: the fidelity it sets is stated in words on each page.
@@ -96,6 +99,10 @@ def problems(nb: dict) -> list[str]:
             if _is_record(node) and BOOKKEEPING & {k.arg for k in node.keywords}:
                 found.append(f"{where} line {node.lineno}: record(...) with "
                              f"{', '.join(sorted(BOOKKEEPING & {k.arg for k in node.keywords}))}")
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Name)
+                    and node.slice.id == "FIDELITY"):
+                found.append(f"{where} line {node.lineno}: a value picked by `[FIDELITY]`")
         last = tree.body[-1] if tree.body else None
         if isinstance(last, ast.Expr) and (_is_record(last.value) or isinstance(
                 last.value, (ast.Compare, ast.BoolOp))):
@@ -123,7 +130,8 @@ def test_the_checks_catch_each_breach():
              ((), "w = '" + "a" * 90 + "'\n"),
              ((), "record('a', 1.0, kind='abs', tol=0.1)\n"),
              ((), "x == 1\n"),
-             (("remove-cell",), "record('b', N == 3)\n"))
+             (("remove-cell",), "record('b', N == 3)\n"),
+             (("hide-input",), "n = {'ci': 2, 'paper': 5}[FIDELITY]\n"))
     found = problems(nb)
     assert found[0] == "cell 2 uses pd, pi, defined only in removed cell(s) [1]"
     assert found[1] == "cell 3 uses N, defined only in removed cell(s) [1]"
@@ -131,7 +139,8 @@ def test_the_checks_catch_each_breach():
                          "cell 6 line 1: 96 characters",
                          "cell 7 line 1: record(...) with kind, tol",
                          "cell 7: ends in `record('a', 1.0, kind='abs', tol=0.1)`, shown as output",
-                         "cell 8: ends in `x == 1`, shown as output"]
+                         "cell 8: ends in `x == 1`, shown as output",
+                         "cell 10 line 1: a value picked by `[FIDELITY]`"]
 
 
 def test_names_defined_in_a_visible_cell_are_fine():

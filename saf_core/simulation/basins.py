@@ -184,6 +184,16 @@ class BasinSettings:
         Stop a run once its label has settled: the same positive label at
         ``settle_checks`` consecutive checks.  Otherwise every run goes to ``t_max``.
     settle_checks : int
+        Consecutive checks with the same positive label after which a run stops there
+        (with ``settle``).
+    settle_modes : tuple of int or None
+        With ``settle``, the modes (1-based) on whose cycles a run may stop early; a run
+        labelled with any other mode, or mixed, goes on to ``t_max``.  None: every mode,
+        and mixed motion after ``mixed_checks``.  A cycle that is unstable but only slowly
+        so holds a run near it for several checks before letting it go, so that a run
+        stopped there is miscounted; restricting the early stop to the modes whose exact
+        cycle is stable (:func:`saf_core.exact_stability_code`) avoids it at a fraction of
+        the cost of running every start to ``t_max`` (chapter "Beyond the paper").
     max_switches : int or None
         Zeno guard per run (label 0 when hit); None: the simulator's default guard.
     mixed_checks : int
@@ -196,6 +206,8 @@ class BasinSettings:
     --------
     >>> BasinSettings(t_max=20.0).window
     1.0
+    >>> BasinSettings(settle_modes=[3, 1]).settle_modes
+    (1, 3)
     """
 
     n_ics: int = 1000
@@ -205,6 +217,7 @@ class BasinSettings:
     window: float = 1.0
     settle: bool = True
     settle_checks: int = 3
+    settle_modes: tuple | None = None
     max_switches: int | None = None
     mixed_checks: int = 12
 
@@ -218,10 +231,22 @@ class BasinSettings:
         object.__setattr__(self, "settle", as_bool(self.settle, "settle"))
         object.__setattr__(self, "settle_checks", _as_count(self.settle_checks, "settle_checks"))
         object.__setattr__(self, "mixed_checks", _as_count(self.mixed_checks, "mixed_checks"))
+        if self.settle_modes is not None:
+            object.__setattr__(self, "settle_modes", _as_modes(self.settle_modes))
         if self.max_switches is not None:
             object.__setattr__(self, "max_switches", _as_count(self.max_switches, "max_switches"))
         if self.window > self.t_max:
             raise ValueError("`window` must not exceed `t_max`")
+
+
+def _as_modes(value) -> tuple:
+    """``settle_modes`` as a sorted tuple of distinct mode numbers >= 1."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise TypeError(f"`settle_modes` must be a sequence of mode numbers, got {value!r}")
+    modes = tuple(sorted(as_int(m, "settle_modes", minimum=1) for m in value))
+    if len(set(modes)) != len(modes):
+        raise ValueError(f"`settle_modes` names a mode twice: {list(value)!r}")
+    return modes
 
 
 def slowest_decay_time(chain: Chain) -> float:
@@ -289,6 +314,8 @@ def _run_block(ch: Chain, forcing, X0: np.ndarray, settings: BasinSettings, labe
             need = np.where(lab == MIXED, max(settings.settle_checks, settings.mixed_checks),
                             settings.settle_checks)
             now_settled = streak[idx] >= need
+            if settings.settle_modes is not None:
+                now_settled &= np.isin(lab, settings.settle_modes)
             settled[idx[now_settled]] = True
             stop |= now_settled
         done[idx[stop]] = True
@@ -444,6 +471,9 @@ def basin_fractions(chain: Chain, forcing, settings: BasinSettings | None = None
         settings = BasinSettings()
     elif not isinstance(settings, BasinSettings):
         raise ValueError("`settings` must be a BasinSettings")
+    if settings.settle_modes and settings.settle_modes[-1] > chain.n:
+        raise ValueError(f"`settle_modes` {list(settings.settle_modes)} names a mode beyond "
+                         f"the chain's {chain.n}")
     if labeller is None:
         labeller = LockedCycleLabeller(chain, forcing)
     elif not callable(getattr(labeller, "label_states", None)):
