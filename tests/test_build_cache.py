@@ -6,6 +6,7 @@ not re-read them).
 """
 from __future__ import annotations
 
+import json
 import importlib.util
 import os
 from pathlib import Path
@@ -102,15 +103,29 @@ def test_cache_keeps_one_entry_per_notebook(bb, tmp_path):
 def test_schedule_starts_the_longest_notebooks_first(bb, tmp_path):
     cache = bb.ExecutionCache(tmp_path / "cache")
     stems = ["01_overview", "03_two_dof", "05_heaviside_4dof", "04_three_dof", "extra"]
-    # a fresh build (no entry): the table of expected costs, unknown notebooks last
+    # a fresh build (no entry): the costs of the last build benchmark, unknown ones last
+    expected = bb.expected_cpu_seconds()
     fresh = bb.schedule(stems, cache)
-    assert fresh[0] == "05_heaviside_4dof" and fresh[-1] in {"01_overview", "extra"}
-    assert fresh.index("04_three_dof") < fresh.index("03_two_dof")
+    assert fresh == sorted(stems, key=lambda stem: -expected.get(stem, 0.0))
+    assert fresh[-1] == "extra" and "05_heaviside_4dof" in expected
     # every notebook measured: the measured times decide
     run = notebook(tmp_path / "run.ipynb", "p", "x = 1")
     for seconds, stem in enumerate(stems, start=1):
         cache.put(stem, "k", run, tmp_path / "none.json", float(seconds))
     assert bb.schedule(stems, cache) == stems[::-1]
+
+
+def test_expected_costs_come_from_the_build_benchmark(bb, tmp_path):
+    stems = list(bb.FALLBACK_ORDER)
+    rows = [{"name": f"kernel CPU, {stem}", "value": float(k)} for k, stem in enumerate(stems)]
+    results = tmp_path / "book_build.json"
+    results.write_text(json.dumps({"modules": {"paper fidelity": {"rows": rows}}}))
+    assert bb.expected_cpu_seconds(results) == {stem: float(k) for k, stem in enumerate(stems)}
+    # a notebook missing from the benchmark (a new chapter): the fixed order instead
+    results.write_text(json.dumps({"modules": {"paper fidelity": {"rows": rows[1:]}}}))
+    fallback = bb.expected_cpu_seconds(results)
+    assert sorted(fallback, key=lambda stem: -fallback[stem]) == stems
+    assert bb.expected_cpu_seconds(tmp_path / "missing.json") == fallback
 
 
 def test_performance_page_renders_the_results_files(bb, tmp_path):

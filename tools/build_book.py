@@ -308,23 +308,40 @@ class ExecutionCache:
         return json.loads(metas[0].read_text())["seconds"] if metas else 0.0
 
 
-#: CPU seconds (user + sys of the kernel) of each notebook at paper fidelity, measured by
-#: ``make bench-book`` on 2026-12-16 (README).  Only the order matters: a build without a
-#: cache entry for a notebook (a fresh build) still starts the longest ones first, so the
-#: last notebook to finish is a short one.  Unlisted notebooks count as short.
-EXPECTED_CPU_SECONDS = {"05_heaviside_4dof": 720, "04_three_dof": 348, "07_beyond": 315,
-                        "03_two_dof": 145, "08_near_resonance": 30, "06_appendices": 26,
-                        "02_sdof_sign": 7, "01_overview": 6}
+#: Order of a fresh build (no cache entry for some notebook): the kernel CPU seconds of
+#: each notebook in the last ``make bench-book`` (``benchmarks/results/book_build.json``,
+#: paper fidelity), else this order.  Only the order matters: the longest start first,
+#: so that the last notebook to finish is a short one.  Unlisted notebooks count as short.
+FALLBACK_ORDER = ("07_beyond", "04_three_dof", "05_heaviside_4dof", "09_exact_orbits",
+                  "03_two_dof", "06_appendices", "08_near_resonance", "02_sdof_sign",
+                  "01_overview")
+
+
+def expected_cpu_seconds(results: Path = REPO / "benchmarks" / "results" / "book_build.json"
+                         ) -> dict[str, float]:
+    """Kernel CPU seconds per notebook from the last paper-fidelity build benchmark, or
+    :data:`FALLBACK_ORDER` as descending pseudo-costs when that file or a row is missing."""
+    prefix, measured = "kernel CPU, ", {}
+    try:
+        rows = json.loads(results.read_text())["modules"]["paper fidelity"]["rows"]
+        measured = {r["name"][len(prefix):]: float(r["value"]) for r in rows
+                    if r["name"].startswith(prefix)}
+    except (OSError, KeyError, TypeError, ValueError):
+        pass
+    if all(stem in measured for stem in FALLBACK_ORDER):
+        return measured
+    return {stem: float(len(FALLBACK_ORDER) - k) for k, stem in enumerate(FALLBACK_ORDER)}
 
 
 def schedule(stems, cache: ExecutionCache) -> list[str]:
     """``stems`` longest first: by the cache's last execution times when every one has
-    an entry, else (a fresh build) by :data:`EXPECTED_CPU_SECONDS`."""
+    an entry, else (a fresh build) by :func:`expected_cpu_seconds`."""
     stems = list(stems)
     last = {stem: cache.last_seconds(stem) for stem in stems}
     if all(last.values()):
         return sorted(stems, key=lambda stem: -last[stem])
-    return sorted(stems, key=lambda stem: (-EXPECTED_CPU_SECONDS.get(stem, 0), -last[stem]))
+    expected = expected_cpu_seconds()
+    return sorted(stems, key=lambda stem: (-expected.get(stem, 0.0), -last[stem]))
 
 
 def toc_files(staging: Path) -> list[str]:
