@@ -6,8 +6,8 @@ not re-read them).
 """
 from __future__ import annotations
 
-import json
 import importlib.util
+import json
 import os
 from pathlib import Path
 
