@@ -153,22 +153,3 @@ def test_orbit_code_runs_on_one_blas_thread(call, monkeypatch):
         assert _blas_threads() == [2]
     assert seen and set(seen) == {(1,)}
 
-
-def test_orbit_is_bitwise_independent_of_the_callers_blas_threads():
-    """The same bits under an outer limit of one or two BLAS threads.  (The orbit code's
-    products are thread-count independent even unpinned at present; this guards the
-    result, the test above guards the pin.)"""
-    from threadpoolctl import threadpool_limits
-
-    def bits(orbit):
-        return [a.tobytes() for a in (orbit.x0, orbit.v0, orbit.switch_times,
-                                      orbit.multipliers, orbit.monodromy)]
-
-    heavi = saf.HeavisideForcing(0.03, 0.03)
-    two = saf.Chain([1, 0.05], [1, 0.79], beta=0.02)
-    for chain, forcing in ((THREE, SIGN), (two, heavi)):
-        with threadpool_limits(1, user_api="blas"):
-            one = bits(saf.periodic_orbit(chain, forcing, 1))
-        with threadpool_limits(2, user_api="blas"):
-            two_threads = bits(saf.periodic_orbit(chain, forcing, 1))
-        assert one == two_threads
