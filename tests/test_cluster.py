@@ -189,7 +189,9 @@ def test_ctrl_c_in_an_api_sweep_cancels_its_tasks_while_the_client_stays(cluster
 
     from saf_core.studies.simulated_maps import MapSettings, simulated_map
 
-    settings = MapSettings.for_plane("sign", n_cells=3, n_ics=16, probe_ics=2,
+    # 200 runs per cell: a task lasts seconds, so the map cannot end between the first
+    # task seen running and the signal (with 16 it sometimes did on a loaded machine)
+    settings = MapSettings.for_plane("sign", n_cells=3, n_ics=200, probe_ics=2,
                                      design={"n_starts": 3})
 
     def interrupt_when_computing():
