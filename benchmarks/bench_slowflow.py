@@ -82,8 +82,9 @@ def run():
 # issue 11: nested quadrature vs Bessel-product integrals, n = 2..20
 # ---------------------------------------------------------------------------
 
-def median_time(fn, repeat=7, budget=3.0):
-    """Median wall time of ``fn`` over up to ``repeat`` calls (fewer if a call is slow)."""
+def median_time_within(fn, repeat=7, budget=3.0):
+    """(median wall time, calls) of ``fn`` over up to ``repeat`` calls, fewer once
+    ``budget`` seconds are spent (for slow baselines)."""
     times = []
     start = time.perf_counter()
     for _ in range(repeat):
@@ -130,12 +131,12 @@ def scaling_rows():
             path = general_path(a)
             new = (lambda: ba.sign_average(a)) if path == "bessel" else (lambda: sign_average(a))
             new()
-            t_new, _ = median_time(new, repeat=15)
+            t_new, _ = median_time_within(new, repeat=15)
             ref = reference_average(a)
             err_new = np.abs(new() - ref).max()
             if n <= NESTED_MAX_N[kind]:
                 sign_average(a)
-                t_old, reps = median_time(lambda: sign_average(a), repeat=5, budget=4.0)
+                t_old, reps = median_time_within(lambda: sign_average(a), repeat=5, budget=4.0)
                 err_old = np.abs(sign_average(a) - ref).max()
                 old = f"nested {t_old * 1e3:.3g} ms (median of {reps}, error {err_old:.1e})"
                 ratio = t_old / t_new
@@ -158,8 +159,8 @@ def jacobian_rows():
         sf = saf.SlowFlow(ch, saf.SignForcing(0.02))
         A = rng.uniform(0.2, 1.0, n) / (ch.tip * ch.omega)  # comparable contributions
         sf.jacobian(A)
-        t_jac, _ = median_time(lambda: sf.jacobian(A), repeat=9)
-        t_rhs, _ = median_time(lambda: sf.rhs(A), repeat=15)
+        t_jac, _ = median_time_within(lambda: sf.jacobian(A), repeat=9)
+        t_rhs, _ = median_time_within(lambda: sf.rhs(A), repeat=15)
         t_fd = 2 * n * t_rhs  # a central difference costs 2n right-hand sides
         rows.append(dict(name=f"exact Jacobian, sign, n={n}", value=t_jac, baseline=t_fd, ratio=t_fd / t_jac,
                          note=(f"{t_jac * 1e3:.3g} ms vs central differences 2n x rhs = {t_fd * 1e3:.3g} ms "
@@ -186,7 +187,7 @@ def critical_rows():
     sign = saf.SignForcing(0.02)
     new = lambda: saf.find_critical_points(SlowFlow(ch, sign))
     pts = new()
-    t_new, reps = median_time(new, repeat=3, budget=20.0)
+    t_new, reps = median_time_within(new, repeat=3, budget=20.0)
     t0 = time.perf_counter()
     old_pts = saf.find_critical_points(OldFlow(ch, sign, method="nested"))
     t_old = time.perf_counter() - t0

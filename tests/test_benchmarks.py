@@ -51,3 +51,17 @@ def test_results_keep_other_modules_and_write_plain_json(tmp_path, monkeypatch):
     assert a["rows"][0]["ratio"] == 2.0 and a["command"] == "cmd a"
     assert {"date", "commit", "machine", "load_start", "load_end"} <= set(a)
     assert data["modules"]["bench_b"]["rows"][0]["spread"] == [0.5, None]
+
+
+def test_no_benchmark_module_defines_a_name_twice():
+    """A second ``def median_time`` in bench_slowflow.py once shadowed the first, and
+    every row of bench_slowflow and bench_resonant divided tuples (they crashed)."""
+    import ast
+    from collections import Counter
+    from pathlib import Path
+
+    for path in sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        names = Counter(node.name for node in tree.body
+                        if isinstance(node, (ast.FunctionDef, ast.ClassDef)))
+        assert [n for n, k in names.items() if k > 1] == [], path.name
