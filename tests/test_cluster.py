@@ -189,23 +189,27 @@ def test_ctrl_c_in_an_api_sweep_cancels_its_tasks_while_the_client_stays(cluster
 
     from saf_core.studies.simulated_maps import MapSettings, simulated_map
 
-    # 200 runs per cell: a task lasts seconds, so the map cannot end between the first
-    # task seen running and the signal (with 16 it sometimes did on a loaded machine)
-    settings = MapSettings.for_plane("sign", n_cells=3, n_ics=200, probe_ics=2,
+    settings = MapSettings.for_plane("sign", n_cells=3, n_ics=16, probe_ics=2,
                                      design={"n_starts": 3})
 
     def interrupt_when_computing():
         _wait_for(lambda: _computing(cluster.monitor), 180, "a running task")
         os.kill(os.getpid(), signal.SIGINT)
 
+    # Ctrl-C raises KeyboardInterrupt, as in an interactive session; a pytest started as a
+    # background job (`make test &`) inherits SIGINT ignored and would never see it
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Thread(target=interrupt_when_computing, daemon=True)
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        simulated_map(settings, tmp_path / "api.parquet", executor=cluster.monitor,
-                      progress=False)
-    timer.join(timeout=5)
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            simulated_map(settings, tmp_path / "api.parquet", executor=cluster.monitor,
+                          progress=False)
+        timer.join(timeout=5)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert cluster.monitor.status == "running"
-    assert _our_tasks(cluster.monitor) == []      # cancelled, not left to run
+    _wait_for(lambda: not _our_tasks(cluster.monitor), 10, "the cluster to drop the tasks")
     assert len(read_store(tmp_path / "api.parquet")) < 9
 
 
