@@ -39,6 +39,7 @@ import numpy as np
 from scipy import integrate
 
 import saf_core as saf
+from saf_core.studies.map_reasons import stable_modes
 from benchmarks.exact_reference import DIGITS, exact_sign_run
 from benchmarks.results import row
 from saf_core import BasinStudy, ChainFromQ, sweep
@@ -184,7 +185,7 @@ def _early_stop_row():
                       beta=0.02)
     F = saf.SignForcing(0.02)
     exact = saf.exact_stability_code(chain, F)
-    stable = [k + 1 for k, c in enumerate(exact) if c == "S"]
+    stable = stable_modes(exact)
     ways = {"full": {"settle": False}, "plain": {}, "gated": {"settle_modes": stable}}
     cpu, labels = {w: [] for w in ways}, {}
     for _ in range(3):

@@ -10,6 +10,7 @@ import pytest
 
 import saf_core as saf
 from saf_core.simulation.mixed_modes import MIXED
+from saf_core.studies.map_reasons import stable_modes
 from saf_core import InitialConditions
 from saf_core.simulation.labellers import forced_levels
 
@@ -254,7 +255,7 @@ def test_early_stop_on_exact_stable_modes_keeps_the_full_length_labels():
     the label it has at the time limit, and stops the runs on those modes early."""
     F = saf.SignForcing(EPS)
     exact = saf.exact_stability_code(LINGERING, F)
-    stable = [k + 1 for k, c in enumerate(exact) if c == "S"]
+    stable = sorted(stable_modes(exact))
     assert exact[0] == "U" and stable
     run = dict(n_ics=40, seed=4)
     full = saf.basin_fractions(LINGERING, F, saf.BasinSettings(**run, settle=False),

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 import saf_core as saf
+from saf_core.studies.map_reasons import stable_modes
 
 BETA, EPS, N_CHAINS, SEED = 0.02, 0.02, 6, 2026  # as in book/07_beyond.ipynb
 
@@ -47,7 +48,7 @@ def main(argv=None) -> int:
     for n in (4, 5, 6):
         for found, chain in enumerate(random_chains(n, N_CHAINS, rng), start=1):
             exact = saf.exact_stability_code(chain, sign)
-            stable = [k + 1 for k, c in enumerate(exact) if c == "S"]
+            stable = stable_modes(exact)
             ways = {"full length": {"settle": False}, "plain early stop": {},
                     "exact-stable early stop": {"settle_modes": stable}}
             labels = {}
